@@ -1,4 +1,4 @@
-# Quick start: `make run` (set up + main job) and `make test` (set up + ruff, mypy, pytest).
+# Quick start: `make run` (set up + main job) and `make test` (set up + ruff, import-linter, mypy, pytest).
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -7,7 +7,7 @@ export MUJOCO_GL ?= egl
 # PyOpenGL's platform must match MuJoCo's (egl | osmesa); modgait.sim.gl picks egl, else osmesa, when unset
 export PYOPENGL_PLATFORM ?= $(MUJOCO_GL)
 
-.PHONY: run test setup system-deps lint typecheck pytest bench clean
+.PHONY: run test setup system-deps lint layers typecheck pytest bench clean
 
 $(STAMP): pyproject.toml
 	@bash scripts/system-deps.sh
@@ -24,13 +24,16 @@ run: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
 
+layers: $(STAMP)
+	$(BIN)/lint-imports
+
 typecheck: $(STAMP)
 	$(BIN)/mypy
 
 pytest: $(STAMP)
 	$(BIN)/pytest -q
 
-test: $(STAMP) lint typecheck pytest
+test: $(STAMP) lint layers typecheck pytest
 
 bench: $(STAMP)
 	$(BIN)/modgait bench

@@ -13,8 +13,8 @@ from typing import Any
 import numpy as np
 from scipy.stats import spearmanr
 
-from modgait.config import ProblemConfig
-from modgait.evaluate import Evaluator
+from modgait.problem.config import ProblemConfig
+from modgait.problem.evaluator import Evaluator
 from modgait.sim.base import SimSettings
 
 ROBOTS = {"hexapod": "tripod", "quadruped": "trot"}

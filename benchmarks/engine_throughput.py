@@ -14,8 +14,8 @@ import os
 import time
 from typing import Any
 
-from modgait.bench import bench_problem, random_batch
-from modgait.evaluate import Evaluator
+from modgait.experiments.bench import bench_problem, random_batch
+from modgait.problem.evaluator import Evaluator
 
 REPEAT = 3  # each measurement is repeated; the minimum is reported (least disturbed by other load)
 
@@ -53,7 +53,7 @@ def pybullet_breakdown(n: int, seconds: float) -> dict[str, float]:
     xs = random_batch(ev, n)
     plans = [ev.plan(x) for x in xs]
     steps = sum(p.q_target.shape[0] for p in plans)
-    sim = PybulletSim(ev.robot, ev.cfg.terrain, ev.cfg.sim)
+    sim = PybulletSim(ev.robot, ev.cfg.terrain, ev.cfg.sim, ev.q_stand)
     out: dict[str, float] = {}
     for sensors in (False, True):
         step_s = _stepping(sim, plans, sensors)

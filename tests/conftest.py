@@ -8,8 +8,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import pytest  # noqa: E402
 
-from modgait.config import ProblemConfig  # noqa: E402
-from modgait.evaluate import Evaluator  # noqa: E402
+from modgait.problem.config import ProblemConfig  # noqa: E402
+from modgait.problem.evaluator import Evaluator  # noqa: E402
 
 
 def problem(robot: str = "hexapod", gait: str = "tripod", **kw: object) -> ProblemConfig:

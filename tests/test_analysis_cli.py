@@ -73,7 +73,7 @@ def test_pick_and_regress_cli(cmp_dir):
 
 @pytest.mark.browser
 def test_report_of_a_real_run_in_chromium(cmp_dir, tmp_path):
-    from modgait.analysis.browser import find_chromium, probe_report
+    from modgait.testing.browser import find_chromium, probe_report
 
     if find_chromium() is None:
         pytest.skip("needs /usr/bin/chromium (Debian package chromium, see scripts/system-deps.sh)")

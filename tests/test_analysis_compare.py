@@ -6,7 +6,7 @@ import pytest
 from modgait.analysis.compare import METRICS, compare_fronts, markdown_table, pct_change
 from modgait.analysis.figures import comparison_figure, pareto_3d
 from modgait.analysis.pareto import knee_index
-from modgait.analysis.synthetic import synthetic_front
+from modgait.testing.synthetic import synthetic_front
 
 
 def test_pct_change():

@@ -3,8 +3,9 @@ import json
 import pytest
 
 from modgait.analysis import matrix as mx
-from modgait.analysis.synthetic import synthetic_front
-from modgait.errors import UserError
+from modgait.core.errors import UserError
+from modgait.experiments.matrix import run_matrix
+from modgait.testing.synthetic import synthetic_front
 
 
 def test_cells_default_and_filters():
@@ -54,13 +55,13 @@ def test_matrix_interrupted_and_restarted_runs_only_missing(tmp_path):
     cells = mx.cells_for([6], ["wave", "tetrapod"], ["flat", "slope"])
     run_cell, calls, done = _fake(tmp_path, fail_on="6_tetrapod_flat")
     with pytest.raises(KeyboardInterrupt):
-        mx.run_matrix(cells, tmp_path, settings, run_cell, done, log=lambda s: None)
+        run_matrix(cells, tmp_path, settings, run_cell, done, log=lambda s: None)
     man = json.loads((tmp_path / "matrix.json").read_text())
     assert man["cells"]["6_wave_flat"]["status"] == "done"
     assert man["cells"]["6_tetrapod_flat"]["status"] == "running"
     assert "6_tetrapod_slope" not in man["cells"]
     run_cell2, calls2, done2 = _fake(tmp_path)
-    man = mx.run_matrix(cells, tmp_path, settings, run_cell2, done2, log=lambda s: None)
+    man = run_matrix(cells, tmp_path, settings, run_cell2, done2, log=lambda s: None)
     # only the interrupted (resumed from its folder) and the missing cell ran again
     assert calls2 == [("6_tetrapod_flat", True), ("6_tetrapod_slope", False)]
     assert all(e["status"] == "done" for e in man["cells"].values())
@@ -72,6 +73,6 @@ def test_matrix_interrupted_and_restarted_runs_only_missing(tmp_path):
     tex = (tmp_path / "matrix.tex").read_text()
     assert r"\cmark" in tex and r"\toprule" in tex and "Wave &  &  & -" in tex
     with pytest.raises(UserError, match="other settings"):
-        mx.run_matrix(cells, tmp_path, {**settings, "pop_size": 12}, run_cell2, done2, log=lambda s: None)
+        run_matrix(cells, tmp_path, {**settings, "pop_size": 12}, run_cell2, done2, log=lambda s: None)
     j = mx.matrix_json(man)
     assert [c["cell"] for c in j["cells"]] == [c.key for c in cells]

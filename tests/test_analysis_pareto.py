@@ -6,18 +6,23 @@ from modgait.analysis.pareto import (
     PickRequest,
     knee_index,
     minimised,
-    non_dominated,
     normalised_badness,
     parse_weights,
     pick,
     pick_index,
 )
-from modgait.analysis.synthetic import synthetic_front
-from modgait.errors import UserError
+from modgait.core.errors import UserError
+from modgait.optimize.algorithm import nondominated
+from modgait.testing.synthetic import synthetic_front
 
 
 def _df(rows):
     return pd.DataFrame(rows, columns=["eval_id", "speed", "stability", "load", "success"])
+
+
+def non_dominated(f):
+    """Mask form of the one Pareto filter (optimize.algorithm.nondominated returns indices)."""
+    return np.isin(np.arange(len(f)), nondominated(f))
 
 
 def test_non_dominated_simple():
@@ -28,6 +33,11 @@ def test_non_dominated_simple():
 def test_synthetic_front_is_non_dominated():
     df = synthetic_front(50)
     assert non_dominated(minimised(df)).all()
+
+
+def test_non_dominated_keeps_nan_rows_as_incomparable():
+    f = np.array([[np.nan, 0.0], [1.0, 1.0], [0.0, 2.0], [2.0, 2.0]])
+    assert non_dominated(f).tolist() == [True, True, True, False]
 
 
 def test_normalised_badness_bounds_and_constant_column():

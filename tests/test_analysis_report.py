@@ -4,10 +4,11 @@ import re
 import numpy as np
 import pytest
 
-from modgait.analysis.browser import find_chromium, probe_report
 from modgait.analysis.pareto import PickRequest, pick
 from modgait.analysis.report import build_html, report_data, write_html
-from modgait.analysis.synthetic import synthetic_front
+from modgait.gait.params import variable_names
+from modgait.testing.browser import find_chromium, probe_report
+from modgait.testing.synthetic import synthetic_front
 
 CHROMIUM = find_chromium()
 
@@ -29,8 +30,8 @@ def fake_curves(n, n_legs=6, samples=50):
 
 def make_page(df, curves=True):
     legs = [f"leg {i + 1}" for i in range(6)]
-    data = report_data(df, fake_curves(len(df)) if curves else None, {"robot": "hexapod", "gait": "tetrapod"},
-                       legs, 12.0, "runs/x")
+    data = report_data(df, variable_names(6), fake_curves(len(df)) if curves else None,
+                       {"robot": "hexapod", "gait": "tetrapod"}, legs, 12.0, "runs/x")
     cmp = {"peak_load_change_pct": -8.0, "load_change_pct": -12.0, "stability_change_pct": 20.0,
            "speed_change_pct": -5.0, "knee_changes": {"peak_load_change_pct": -3.0}, "n_pareto": {"proposed": 40,
            "comparative": 50}, "pop_size": 91, "generations": 10, "seed": 1}
@@ -96,7 +97,7 @@ def test_report_in_headless_chromium(tmp_path):
 
 
 def test_curve_helpers():
-    from modgait.analysis.curves import block_reduce, bool_intervals
+    from modgait.solution.curves import block_reduce, bool_intervals
 
     m = np.array([0, 1, 1, 0, 0, 1, 1, 1], dtype=bool)
     assert bool_intervals(m, 0.5) == [[0.5, 1.5], [2.5, 4.0]]
@@ -108,10 +109,10 @@ def test_curve_helpers():
 
 
 def test_solution_curves_reproduce_metrics():
-    from modgait.analysis.curves import solution_curves
-    from modgait.config import ProblemConfig
-    from modgait.evaluate import Evaluator
+    from modgait.problem.config import ProblemConfig
+    from modgait.problem.evaluator import Evaluator
     from modgait.sim.base import SimSettings
+    from modgait.solution.curves import solution_curves
 
     cfg = ProblemConfig(robot="quadruped", gait={"pattern": "trot"}, sim=SimSettings(max_walk_s=1.0))
     ev = Evaluator(cfg)

@@ -4,10 +4,12 @@ import json
 import os
 import subprocess
 import sys
+import tty
 
-from modgait.deploy.fake_controller import FakeLegController
-from modgait.deploy.serial_link import FdPort
-from modgait.deploy.trajectory import save_trajectory, synthetic_trajectory
+from modgait.core.trajectory_file import save_trajectory
+from modgait.deploy.ports import FdPort
+from modgait.testing.fake_controller import FakeLegController
+from modgait.testing.synthetic import synthetic_trajectory
 
 CLI = [sys.executable, "-m", "modgait", "deploy"]
 
@@ -31,8 +33,6 @@ def test_unsafe_trajectory_refused_without_force(tmp_path):
 
 
 def test_streams_to_a_fake_controller_over_a_pty(tmp_path):
-    import tty
-
     master, slave = os.openpty()
     tty.setraw(slave)
     path = tmp_path / "t.json"

@@ -43,10 +43,11 @@ from modgait.deploy.cybergear import (
     split_id,
     u16_to_float,
 )
-from modgait.deploy.fake_controller import FakeLegController
-from modgait.deploy.fake_cybergear import FakeCyberGearMotor
-from modgait.deploy.serial_link import FdPort, deploy_trajectory, emergency_stop
-from modgait.deploy.trajectory import synthetic_trajectory
+from modgait.deploy.ports import FdPort
+from modgait.deploy.session import deploy_trajectory, emergency_stop
+from modgait.testing.fake_controller import FakeLegController
+from modgait.testing.fake_cybergear import FakeCyberGearMotor
+from modgait.testing.synthetic import synthetic_trajectory
 
 ANGLE_LSB = (P_MAX - P_MIN) / 65535
 

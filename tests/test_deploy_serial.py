@@ -12,19 +12,14 @@ import pytest
 import serial
 
 import modgait
-from modgait.deploy.fake_controller import FakeLegController
+from modgait.cli.deploy import parse_legs_map
+from modgait.core.errors import UserError
+from modgait.deploy.ports import FdPort
 from modgait.deploy.protocol import ANGLE_SCALE_RAD
-from modgait.deploy.serial_link import (
-    DeployInterrupted,
-    FdPort,
-    LegStreamer,
-    deploy_trajectory,
-    emergency_stop,
-    parse_legs_map,
-    plan_legs,
-)
-from modgait.deploy.trajectory import synthetic_trajectory
-from modgait.errors import UserError
+from modgait.deploy.session import DeployInterrupted, deploy_trajectory, emergency_stop, plan_legs
+from modgait.deploy.streamer import LegStreamer
+from modgait.testing.fake_controller import FakeLegController
+from modgait.testing.synthetic import synthetic_trajectory
 
 FAULTS = dict(drop_every=11, corrupt_every=13, drop_ack_every=17, corrupt_ack_every=19, drop_byte_every=997)
 FAST = dict(realtime=False, ack_timeout_s=0.01, max_retries=12)
@@ -121,7 +116,7 @@ def test_pty_subprocess_controller_with_faults_and_estop(pty_pair, tmp_path):
     report = tmp_path / "report.json"
     src = str(Path(modgait.__file__).resolve().parents[1])
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([src, os.environ.get("PYTHONPATH", "")])}
-    cmd = [sys.executable, "-m", "modgait.deploy.fake_controller", "--port", pty_pair.path,
+    cmd = [sys.executable, "-m", "modgait.testing.fake_controller", "--port", pty_pair.path,
            "--drop-every", "7", "--corrupt-every", "5", "--drop-ack-every", "9", "--timeout-s", "15",
            "--report", str(report)]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, env=env)
@@ -269,13 +264,13 @@ def test_legs_map_parsing_and_port_errors():
             parse_legs_map(bad)
     traj = synthetic_trajectory(n_legs=2, n_samples=5)
     with pytest.raises(UserError, match="--port: leg 2 has no port"):
-        deploy_trajectory(traj, legs_map="1=loop://")
+        deploy_trajectory(traj, legs_map=parse_legs_map("1=loop://"))
     with pytest.raises(UserError, match="--legs-map: leg 7"):
-        deploy_trajectory(traj, "loop://", legs_map="7=loop://", dry_run=True)
+        deploy_trajectory(traj, "loop://", legs_map=parse_legs_map("7=loop://"), dry_run=True)
     with pytest.raises(UserError, match="--port: cannot open"):
         deploy_trajectory(traj, "/dev/no-such-tty-modgait")
     with pytest.raises(UserError, match="--legs-map: cannot open"):
-        deploy_trajectory(traj, "loop://", legs_map="2=/dev/no-such-tty-modgait")
+        deploy_trajectory(traj, "loop://", legs_map=parse_legs_map("2=/dev/no-such-tty-modgait"))
 
 
 def test_status_and_ping(pty_pair):

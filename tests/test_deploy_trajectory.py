@@ -3,15 +3,15 @@ import json
 import numpy as np
 import pytest
 
-from modgait.deploy.trajectory import (
+from modgait.core.errors import UserError
+from modgait.core.trajectory_file import (
     Limits,
     Trajectory,
     load_trajectory,
     meta_path_for,
     save_trajectory,
-    synthetic_trajectory,
 )
-from modgait.errors import UserError
+from modgait.testing.synthetic import synthetic_trajectory
 
 
 def _example_dict() -> dict:

@@ -13,7 +13,7 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from modgait.evaluate import Evaluator
+from modgait.problem.evaluator import Evaluator
 from modgait.robot.assembly import build_robot
 from modgait.sim.pybullet_backend import PybulletSim
 from modgait.sim.urdf import FOOT_LINK_MASS_KG, to_urdf
@@ -30,7 +30,7 @@ def ev() -> Evaluator:
 
 @pytest.fixture(scope="module")
 def sim(ev) -> PybulletSim:
-    s = PybulletSim(ev.robot, ev.cfg.terrain, ev.cfg.sim)
+    s = PybulletSim(ev.robot, ev.cfg.terrain, ev.cfg.sim, ev.q_stand)
     yield s
     s.close()
 

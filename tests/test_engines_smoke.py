@@ -8,7 +8,7 @@ from functools import cache
 import numpy as np
 import pytest
 
-from modgait.evaluate import Evaluation, Evaluator
+from modgait.problem.evaluator import Evaluation, Evaluator
 from modgait.sim.base import backend_names
 from tests.conftest import problem
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from modgait.errors import UserError
+from modgait.core.errors import UserError
 from modgait.gait.generator import foot_offsets, in_swing, leg_phase, timing
 from modgait.gait.ik import base_to_leg, leg_fk, leg_ik, robot_ik, standing_pose
 from modgait.gait.params import GaitBounds, decode, duty_bounds, parse_params, vector_bounds

@@ -59,8 +59,8 @@ def test_bad_solution_source(run, tmp_path: Path) -> None:
 
 def test_unknown_solution_id(run, tmp_path: Path) -> None:
     pytest.importorskip("modgait.store.runstore")
-    from modgait.config import ProblemConfig
     from modgait.gait.params import variable_names
+    from modgait.problem.config import ProblemConfig
     from modgait.store.runstore import RunWriter
 
     cfg = ProblemConfig()

@@ -6,11 +6,10 @@ from pathlib import Path
 
 import numpy as np
 
-from modgait.analysis.plots import CONTACT_COLOR, PLAN_COLOR, runs
-from modgait.analysis.solution_source import resolve_solution
-from modgait.config import ProblemConfig
-from modgait.evaluate import cached_evaluator
-from modgait.media import plot_solution
+from modgait.problem.config import ProblemConfig
+from modgait.problem.evaluator import cached_evaluator
+from modgait.solution.plots import CONTACT_COLOR, PLAN_COLOR, plot_solution, runs
+from modgait.solution.source import resolve_solution
 
 # legs swing at different speeds, so their swing fractions differ (the slowest leg uses the whole window)
 SET = "L=0.1,V=0.15,V2=0.1,V5=0.12,beta=0.6"

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from modgait.config import ProblemConfig
-from modgait.evaluate import Evaluator
+from modgait.problem.config import ProblemConfig
+from modgait.problem.evaluator import Evaluator
 
 FAST_TOML = """
 robot = "hexapod"

@@ -8,12 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from modgait.analysis.solution_source import resolve_solution
-from modgait.config import ProblemConfig
-from modgait.deploy.trajectory import load_trajectory
-from modgait.evaluate import cached_evaluator
-from modgait.gait.trajectory_export import REPLAY_RTOL, Timeline, build_trajectory, replay_trajectory, targets_at
-from modgait.media import export_solution
+from modgait.core.trajectory_file import load_trajectory
+from modgait.gait.timeline import Timeline, targets_at
+from modgait.problem.config import ProblemConfig
+from modgait.problem.evaluator import cached_evaluator
+from modgait.solution.source import resolve_solution
+from modgait.solution.trajectory import REPLAY_RTOL, build_trajectory, export_solution, replay_trajectory
 
 SET = "L=0.1,V=0.15,V3=0.12"
 
@@ -74,8 +74,8 @@ def test_run_solution_source_and_export(tmp_path: Path) -> None:
     """RUN --solution ID: problem, x and recorded metrics come from the run store."""
     pytest.importorskip("modgait.optimize.records")
     from modgait.gait.params import parse_params, variable_names
-    from modgait.optimize.config import OptimizeConfig
     from modgait.optimize.records import make_record
+    from modgait.problem.optimize_config import OptimizeConfig
     from modgait.store.runstore import RunWriter
 
     cfg = _cfg()

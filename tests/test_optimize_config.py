@@ -7,9 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from modgait.errors import UserError
-from modgait.optimize.config import OptimizeConfig, build_optimize_config, load_optimize_config
-from modgait.optimize.problem import GaitProblem, hypervolume, make_algorithm, nondominated, reference_directions
+from modgait.core.errors import UserError
+from modgait.optimize.algorithm import GaitProblem, hypervolume, make_algorithm, nondominated, reference_directions
+from modgait.problem.config import read_config
+from modgait.problem.optimize_config import OptimizeConfig, build_optimize_config, load_optimize_config
 
 
 def test_paper_defaults() -> None:
@@ -82,7 +83,7 @@ constraints = [{metric = "max_connector_force_n", max = 80.0}]
     assert cfg.problem.sim.max_walk_s == 2.0
     assert (cfg.pop_size, cfg.generations, cfg.partitions, cfg.seed) == (20, 3, 19, 5)
     assert cfg.constraints[0].label == "max_connector_force_n <= 80"
-    over = build_optimize_config(f, None, {"seed": 9, "pop_size": None})
+    over = build_optimize_config(read_config(f), None, {"seed": 9, "pop_size": None})
     assert over.seed == 9 and over.pop_size == 20
     bad = tmp_path / "bad.toml"
     bad.write_text("[optimize]\npopsize = 3\n")
@@ -91,6 +92,10 @@ constraints = [{metric = "max_connector_force_n", max = 80.0}]
     plain = tmp_path / "plain.toml"
     plain.write_text("robot = 'hexapod'\n")
     assert load_optimize_config(plain).problem.gait.pattern == "tetrapod"  # the optimisation default
+    runner = tmp_path / "runner.toml"
+    runner.write_text("[optimize]\nrunner = 'serial'\n")
+    assert build_optimize_config(read_config(runner), None, {"dask_local": 2}).runner == "dask"  # flag beats file
+    assert build_optimize_config(read_config(runner), None, {"workers": 2}).runner == "serial"
 
 
 def test_nondominated_and_hypervolume() -> None:

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from modgait.config import ProblemConfig
-from modgait.optimize.config import OptimizeConfig
 from modgait.optimize.run import run_optimization
+from modgait.problem.config import ProblemConfig
+from modgait.problem.optimize_config import OptimizeConfig
 from modgait.sim.base import SimSettings
 from modgait.store.runstore import RunStore
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from modgait.errors import UserError
+from modgait.core.errors import UserError
 from modgait.optimize.run import resume_run, run_optimization
 from modgait.store.runstore import RunStore
 from tests.test_optimize_support import FAULTS_ENV, FAULTY, comparable, crc_of, tiny_config

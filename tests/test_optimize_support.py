@@ -18,9 +18,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from modgait.config import ProblemConfig
-from modgait.evaluate import Evaluator
-from modgait.optimize.config import OptimizeConfig
+from modgait.problem.config import ProblemConfig
+from modgait.problem.evaluator import Evaluator
+from modgait.problem.optimize_config import OptimizeConfig
 from modgait.sim.base import Consumer, SimSettings, register_backend
 from modgait.sim.mujoco_backend import MujocoBackend
 

@@ -5,8 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from modgait.config import build_problem
-from modgait.evaluate import Evaluator, evaluate_single
+from modgait.problem.config import build_problem, read_config
+from modgait.problem.evaluator import Evaluator, evaluate_single
 from tests.conftest import problem
 
 G = 9.81
@@ -68,7 +68,7 @@ def test_standing_on_step_terrain_is_not_success():
 
 
 def test_eight_legs_custom_phase_table():
-    cfg = build_problem(EXAMPLES / "octopod_problem.toml", {"sim": {"max_walk_s": 2.0}})
+    cfg = build_problem(read_config(EXAMPLES / "octopod_problem.toml"), {"sim": {"max_walk_s": 2.0}})
     out = evaluate_single(cfg)
     assert out["status"] == "ok" and len(out["params"]) == 18
     assert np.isfinite([out["speed"], out["stability"], out["load"]]).all()
@@ -102,3 +102,12 @@ def test_whole_cycle_constraint():
     assert m_slow.cycles_evaluated < 1 and m_slow.cycle_violation > 0
     assert m_fast.cycles_evaluated == pytest.approx(2.0, abs=0.01) and m_fast.cycle_violation < 0
     assert m_fast.period_s == pytest.approx(ev.plan(fast).timing.period_s)
+
+
+def test_run_targets_of_a_plan_is_its_evaluation(hexapod_flat):
+    ev = Evaluator(problem(sim={"max_walk_s": 1.0}))
+    x = ev.default_x()
+    plan = ev.plan(x)
+    e = ev.run_targets(plan.q_target, plan.schedule.walk_start, plan.timing.period_s, plan.clamped, keep_trace=True)
+    assert e.metrics == ev.evaluate(x[None])[0].metrics
+    assert e.trace is not None and e.trace.n_steps == plan.q_target.shape[0] and np.isnan(e.x).all()

@@ -10,11 +10,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from modgait.errors import UserError
-from modgait.evaluate import Evaluator
+from modgait.core.errors import UserError
 from modgait.gait.params import variable_names
-from modgait.optimize.problem import nondominated
+from modgait.optimize.algorithm import nondominated
 from modgait.optimize.run import run_optimization
+from modgait.problem.evaluator import Evaluator
 from modgait.store.export import export_run
 from modgait.store.runstore import RunStore, RunWriter
 from tests.test_optimize_support import tiny_config

@@ -18,6 +18,8 @@ import pandas as pd
 
 from modgait.analysis import paper
 from modgait.analysis.pareto import knee_index
+from modgait.core.errors import UserError
+from modgait.core.jsonsafe import json_safe
 
 PROPOSED_OBJECTIVES: tuple[str, ...] = ("speed", "stability", "load")
 COMPARATIVE_OBJECTIVES: tuple[str, ...] = ("speed", "stability")
@@ -68,28 +70,18 @@ class CompareResult:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-friendly form (the --json output)."""
-        out: dict[str, Any] = {k: _clean(v) for k, v in self.changes.items()}
+        out: dict[str, Any] = {k: json_safe(v) for k, v in self.changes.items()}
         out.update({
-            "knee_changes": {k: _clean(v) for k, v in self.knee_changes.items()},
+            "knee_changes": {k: json_safe(v) for k, v in self.knee_changes.items()},
             "n_pareto": {"proposed": self.n_proposed, "comparative": self.n_comparative},
-            "metrics": [{k: _clean(v) for k, v in r.items()} for r in self.rows],
-            "proposed_knee": {k: _clean(v) for k, v in self.proposed_knee.items()},
-            "comparative_knee": {k: _clean(v) for k, v in self.comparative_knee.items()},
+            "metrics": [{k: json_safe(v) for k, v in r.items()} for r in self.rows],
+            "proposed_knee": {k: json_safe(v) for k, v in self.proposed_knee.items()},
+            "comparative_knee": {k: json_safe(v) for k, v in self.comparative_knee.items()},
             "knee_rule": KNEE_RULE,
             "paper": dict(paper.COMPARE_PCT),
         })
         out.update(self.meta)
         return out
-
-
-def _clean(v: Any) -> Any:
-    if isinstance(v, (np.floating, float)):
-        return None if not np.isfinite(v) else float(v)
-    if isinstance(v, (np.integer,)):
-        return int(v)
-    if isinstance(v, np.bool_):
-        return bool(v)
-    return v
 
 
 def _knee_row(df: pd.DataFrame, objectives: Sequence[str]) -> dict[str, Any]:
@@ -102,8 +94,6 @@ def compare_fronts(proposed: pd.DataFrame, comparative: pd.DataFrame,
                    proposed_objectives: Sequence[str] = PROPOSED_OBJECTIVES,
                    comparative_objectives: Sequence[str] = COMPARATIVE_OBJECTIVES) -> CompareResult:
     """Compare two Pareto sets (DataFrames with the run store's columns)."""
-    from modgait.errors import UserError
-
     for name, d in (("proposed", proposed), ("comparative", comparative)):
         if d.empty:
             raise UserError(f"compare: the {name} run's Pareto set is empty (no feasible solution)")
@@ -160,53 +150,3 @@ def _pct(v: Any) -> str:
     if v is None or (isinstance(v, float) and not np.isfinite(v)):
         return "n/a"
     return f"{float(v):+.1f} %"
-
-
-def method_config(base: Any, objectives: Sequence[str]) -> Any:
-    """The base OptimizeConfig with other objectives; partitions: the paper's 91 points, or fewer for a small pop."""
-    from modgait.analysis.matrix import fit_partitions
-    from modgait.optimize.config import OptimizeConfig
-
-    data = base.model_dump()
-    data["objectives"] = tuple(objectives)
-    data["partitions"] = fit_partitions(len(objectives), int(base.pop_size))
-    data.pop("hv_ref", None)
-    return OptimizeConfig.model_validate(data)
-
-
-def run_compare(base: Any, out: Any, progress: bool = True) -> tuple[CompareResult, dict[str, Any]]:
-    """Run (or reuse / resume) both methods in out/proposed and out/comparative, compare, write the artefacts.
-
-    Writes out/compare.json (the --json numbers), out/compare.md (the table) and out/compare.png / .pdf.
-    """
-    import json
-    from pathlib import Path
-
-    from modgait.analysis.figures import comparison_figure
-    from modgait.analysis.runs import ensure_run, load_run
-    from modgait.store.atomic import atomic_write_text
-
-    out = Path(out)
-    actions = {}
-    runs = {}
-    for name, objs in (("proposed", PROPOSED_OBJECTIVES), ("comparative", COMPARATIVE_OBJECTIVES)):
-        cfg = method_config(base, objs)
-        actions[name] = ensure_run(cfg, out / name, progress=progress)
-        runs[name] = load_run(out / name)
-    prop, comp = runs["proposed"], runs["comparative"]
-    res = compare_fronts(prop.pareto, comp.pareto, prop.objectives, comp.objectives)
-    p = prop.problem
-    res.meta = {
-        "robot": p.robot, "gait": p.gait.pattern, "terrain": p.terrain.label(), "engine": p.engine,
-        "pop_size": base.pop_size, "generations": base.generations, "seed": base.seed,
-        "n_evaluations": {"proposed": prop.n_evaluations, "comparative": comp.n_evaluations},
-        "runs": {"proposed": str(prop.run_dir), "comparative": str(comp.run_dir)}, "actions": actions,
-    }
-    d = res.to_dict()
-    atomic_write_text(out / "compare.json", json.dumps(d, indent=2))
-    title = (f"{Path(p.robot).stem} {p.gait.pattern} {p.terrain.label()}: proposed (speed, stability, load) vs "
-             f"comparative (speed, stability), pop {base.pop_size} x {base.generations} gen, seed {base.seed}")
-    atomic_write_text(out / "compare.md", f"# {title}\n\n" + markdown_table(res))
-    figs = comparison_figure(prop.pareto, comp.pareto, res, out / "compare", title=title)
-    d["files"] = [str(out / "compare.json"), str(out / "compare.md")] + [str(f) for f in figs]
-    return res, d

@@ -1,39 +1,42 @@
-"""Static figures for papers (matplotlib, Agg): 3-D Pareto front of a run and the method comparison."""
+"""Static figures for papers (matplotlib, Agg, no pyplot state): the Pareto set of a run and the method comparison."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
 from modgait.analysis.compare import METRICS, CompareResult
+from modgait.core.atomic import atomic_write_bytes
+from modgait.objectives.table import OBJECTIVES
+from modgait.optimize.figure import figure_bytes, pareto_figure
 
-OK_COLOR, FAIL_COLOR = "#2a9d3f", "#d1495b"
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
 PROPOSED_COLOR, COMPARATIVE_COLOR = "#1f77b4", "#ff7f0e"
 
 
-def _plt():  # type: ignore[no-untyped-def]
-    import matplotlib
+def _figure(figsize: tuple[float, float]) -> Figure:
+    """A new Agg figure, not registered with pyplot (nothing to close)."""
+    # deferred: matplotlib is slow to import
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig
 
-    return plt
 
-
-def _save(fig, stem: Path, formats: Sequence[str]) -> list[Path]:  # type: ignore[no-untyped-def]
-    """Save a figure as stem.<fmt> for each format, atomically (write to a temp name, then rename)."""
-    import os
-
+def _save(fig: Figure, stem: Path, formats: Sequence[str]) -> list[Path]:
+    """Save a figure as stem.<fmt> for each format, each written atomically (core/atomic.py)."""
     paths = []
-    stem.parent.mkdir(parents=True, exist_ok=True)
     for fmt in formats:
         p = stem.with_suffix(f".{fmt}")
-        tmp = p.with_name(f".{p.name}.tmp")
-        fig.savefig(tmp, format=fmt, dpi=150, bbox_inches="tight")
-        os.replace(tmp, p)
+        atomic_write_bytes(p, figure_bytes(fig, fmt, dpi=150, bbox_inches="tight"))
         paths.append(p)
     return paths
 
@@ -41,34 +44,15 @@ def _save(fig, stem: Path, formats: Sequence[str]) -> list[Path]:  # type: ignor
 def pareto_3d(pareto: pd.DataFrame, stem: Path, title: str = "", knee_eval_id: int | None = None,
               formats: Sequence[str] = ("png", "pdf")) -> list[Path]:
     """3-D scatter of the Pareto set (speed, stability, load) coloured by success; the knee marked."""
-    plt = _plt()
-    fig = plt.figure(figsize=(6.4, 5.2))
-    ax = fig.add_subplot(111, projection="3d")
-    ok = pareto["success"].astype(bool).to_numpy()
-    for mask, color, label in ((ok, OK_COLOR, "successful"), (~ok, FAIL_COLOR, "failed")):
-        if mask.any():
-            d = pareto[mask]
-            ax.scatter(d["speed"], d["stability"], d["load"], c=color, s=14, depthshade=True,
-                       label=f"{label} ({int(mask.sum())})")
-    if knee_eval_id is not None and (pareto["eval_id"] == knee_eval_id).any():
-        k = pareto[pareto["eval_id"] == knee_eval_id].iloc[0]
-        ax.scatter([k["speed"]], [k["stability"]], [k["load"]], marker="*", s=160, c="#1f3fbf", label="knee")
-    ax.set_xlabel("speed")
-    ax.set_ylabel("stability")
-    ax.set_zlabel("load (x W)")
-    ax.set_title(title, fontsize=10)
-    ax.legend(loc="upper left", fontsize=8)
-    paths = _save(fig, stem, formats)
-    plt.close(fig)
-    return paths
+    fig = pareto_figure(pareto, OBJECTIVES, colour="success", knee_eval_id=knee_eval_id, title=title)
+    return _save(fig, stem, formats)
 
 
 def comparison_figure(proposed: pd.DataFrame, comparative: pd.DataFrame, res: CompareResult, stem: Path,
                       title: str = "", formats: Sequence[str] = ("png", "pdf")) -> list[Path]:
     """Box plots of each metric over the two Pareto sets (knee points as stars) and speed vs stability."""
-    plt = _plt()
-    fig, axes = plt.subplots(2, 4, figsize=(13, 6))
-    flat = axes.ravel()
+    fig = _figure((13, 6))
+    flat = fig.subplots(2, 4).ravel()
     for ax, (col, label, key) in zip(flat, METRICS, strict=False):
         data = [pd.to_numeric(proposed[col], errors="coerce").dropna().to_numpy(),
                 pd.to_numeric(comparative[col], errors="coerce").dropna().to_numpy()]
@@ -102,6 +86,4 @@ def comparison_figure(proposed: pd.DataFrame, comparative: pd.DataFrame, res: Co
         a.axis("off")
     fig.suptitle(title, fontsize=11)
     fig.tight_layout()
-    paths = _save(fig, stem, formats)
-    plt.close(fig)
-    return paths
+    return _save(fig, stem, formats)

@@ -5,14 +5,13 @@ in the optimiser's store layout. The manifest records the budget and, per cell, 
 running, done) and its summary. Restarting the same command skips the cells that are done, resumes an
 interrupted cell from its run store (``resume_run``) and starts only the cells that are missing.
 
-A cell succeeds when at least one Pareto-optimal solution succeeds (DESIGN.md); the table also gives the
+A cell succeeds when at least one Pareto-optimal solution succeeds (docs/design.md); the table also gives the
 successful fraction of the Pareto set and the cell's best speed and stability over its Pareto set.
 """
 
 from __future__ import annotations
 
 import json
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,8 +20,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from modgait.errors import UserError
-from modgait.store.atomic import atomic_write_text
+from modgait.analysis.regression import regress_load
+from modgait.core.atomic import atomic_write_text
+from modgait.core.errors import UserError
 
 LEG_ROBOTS: dict[int, str] = {4: "quadruped", 6: "hexapod"}
 LEG_GAITS: dict[int, tuple[str, ...]] = {4: ("trot",), 6: ("wave", "tetrapod", "tripod")}
@@ -134,43 +134,6 @@ def check_settings(manifest: dict[str, Any], settings: dict[str, Any], out: Path
     if diff:
         what = ", ".join(f"{k}: {old[k]} (folder) vs {settings[k]} (now)" for k in diff)
         raise UserError(f"matrix: {out} was started with other settings ({what}); use the same options or a new --out")
-
-
-RunCell = Callable[[Cell, Path], pd.DataFrame]  # runs or resumes one cell's optimisation, returns its Pareto set
-
-
-def run_matrix(cells: Sequence[Cell], out: Path, settings: dict[str, Any], run_cell: RunCell,
-               is_complete: Callable[[Path], bool], log: Callable[[str], None] = print) -> dict[str, Any]:
-    """Run the missing cells one after another, updating the manifest after each; returns the manifest.
-
-    `run_cell(cell, run_dir)` must run or resume the cell's optimisation (resuming whatever is in run_dir) and
-    return its Pareto set; `is_complete(run_dir)` says whether a run folder holds a finished run.
-    """
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    manifest = read_manifest(out) or {"version": 1, "settings": dict(settings), "cells": {}}
-    check_settings(manifest, settings, out)
-    manifest["settings"] = {**manifest.get("settings", {}), **settings}
-    entries: dict[str, Any] = manifest.setdefault("cells", {})
-    for cell in cells:
-        run_dir = out / cell.key
-        e = entries.get(cell.key)
-        if e is not None and e.get("status") == "done" and is_complete(run_dir):
-            log(f"{cell.key}: done (reused)")
-            continue
-        resumed = run_dir.exists() and any(run_dir.iterdir())
-        entries[cell.key] = {"legs": cell.legs, "gait": cell.gait, "terrain": cell.terrain, "robot": cell.robot,
-                             "run_dir": cell.key, "status": "running", "started": time.time(),
-                             "resumed": bool(resumed)}
-        write_manifest(out, manifest)
-        log(f"{cell.key}: {'resuming' if resumed else 'running'}")
-        t0 = time.perf_counter()
-        pareto = run_cell(cell, run_dir)
-        entries[cell.key].update({"status": "done", "finished": time.time(),
-                                  "wall_s": round(time.perf_counter() - t0, 3), "result": cell_summary(pareto)})
-        write_manifest(out, manifest)
-    write_tables(out, manifest)
-    return manifest
 
 
 def refresh_results(out: Path, manifest: dict[str, Any], load_pareto: Callable[[Path], pd.DataFrame]) -> None:
@@ -286,69 +249,11 @@ def matrix_json(manifest: dict[str, Any]) -> dict[str, Any]:
     return {"settings": manifest.get("settings", {}), "cells": cells}
 
 
-# ---------------------------------------------------------------------------------------------------- runs
-
-def fit_partitions(n_obj: int, pop_size: int) -> int:
-    """The paper's partitions (12 in 3-D, 90 in 2-D: 91 directions) or, for a smaller population, the most that fit."""
-    from modgait.optimize.config import DEFAULT_PARTITIONS, n_ref_dirs
-
-    p = DEFAULT_PARTITIONS.get(n_obj, 12)
-    while p > 1 and n_ref_dirs(n_obj, p) > pop_size:
-        p -= 1
-    return p
-
-
-def cell_config(cell: Cell, settings: dict[str, Any], runtime: dict[str, Any] | None = None) -> Any:
-    """The OptimizeConfig of one cell: its robot, gait and terrain with the matrix's budget and seed."""
-    from modgait.config import build_problem
-    from modgait.optimize.config import build_optimize_config
-
-    prob = {"robot": cell.robot, "engine": settings.get("engine"), "gait": {"pattern": cell.gait},
-            "terrain": {"kind": cell.terrain}, "sim": {"max_walk_s": settings.get("max_walk_s")},
-            "objectives": {"min_cycles": settings.get("min_cycles")}}
-    opt = {"pop_size": settings["pop_size"], "generations": settings["generations"], "seed": settings["seed"],
-           "partitions": fit_partitions(3, int(settings["pop_size"])), **(runtime or {})}
-    return build_optimize_config(None, build_problem(None, prob), opt)
-
-
 def regression_summary(pareto: pd.DataFrame) -> dict[str, Any]:
     """The regression highlights of a cell (significant variables, H's coefficient, R^2)."""
-    from modgait.analysis.regression import regress_load
-
     res = regress_load(pareto)
     t = res.table.set_index("variable") if not res.table.empty else None
     h = t.loc["H"] if t is not None and "H" in t.index else None
     return {"n": res.n, "r2": res.r2, "significant": res.significant(), "warnings": res.warnings,
             "H_B": None if h is None else float(h["B"]), "H_p": None if h is None else float(h["p"]),
             "beta_p": None if t is None or "beta" not in t.index else float(t.loc["beta", "p"])}
-
-
-def experiment_matrix(cells: Sequence[Cell], out: Path, settings: dict[str, Any],
-                      runtime: dict[str, Any] | None = None, progress: bool = True,
-                      log: Callable[[str], None] = print) -> dict[str, Any]:
-    """Run the matrix with the real optimiser (ensure_run per cell), then write the tables."""
-    from modgait.analysis.runs import ensure_run, is_complete, load_run
-
-    def run_cell(cell: Cell, run_dir: Path) -> pd.DataFrame:
-        ensure_run(cell_config(cell, settings, runtime), run_dir, progress=progress)
-        return load_run(run_dir).pareto
-
-    manifest = run_matrix(cells, out, settings, run_cell, is_complete, log)
-    changed = False
-    for key, e in manifest.get("cells", {}).items():
-        if e.get("status") == "done" and "regression" not in e:
-            e["regression"] = _clean(regression_summary(load_run(Path(out) / key).pareto))
-            changed = True
-    if changed:
-        write_manifest(out, manifest)
-    return manifest
-
-
-def _clean(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, float) and not np.isfinite(obj):
-        return None
-    return obj

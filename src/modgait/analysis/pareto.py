@@ -18,42 +18,28 @@ Rule (docs/analysis.md):
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from modgait.errors import UserError
+from modgait.analysis.runs import load_run
+from modgait.core.atomic import atomic_write_text
+from modgait.core.errors import UserError
+from modgait.objectives.table import OBJECTIVES, to_minimised
+from modgait.optimize.algorithm import nondominated
+from modgait.store.runstore import RunStore
 
-OBJECTIVES: tuple[str, ...] = ("speed", "stability", "load")
-MAXIMISE: dict[str, bool] = {"speed": True, "stability": True, "load": False}
 PREFER_CHOICES = ("speed", "stability", "load", "knee")
 
 
 def minimised(df: pd.DataFrame, objectives: Sequence[str] = OBJECTIVES) -> NDArray[np.float64]:
-    """Objective matrix (n, k) in minimisation form (maximised objectives negated)."""
-    cols = []
-    for name in objectives:
-        v = df[name].to_numpy(dtype=float)
-        cols.append(-v if MAXIMISE[name] else v)
-    return np.column_stack(cols) if cols else np.zeros((len(df), 0))
-
-
-def non_dominated(f: NDArray[np.float64]) -> NDArray[np.bool_]:
-    """Mask of the rows of a minimisation matrix that no other row dominates (duplicates all kept)."""
-    f = np.asarray(f, dtype=float)
-    n = f.shape[0]
-    keep = np.ones(n, dtype=bool)
-    for i in range(n):
-        if not keep[i]:
-            continue
-        le = np.all(f <= f[i], axis=1)
-        lt = np.any(f < f[i], axis=1)
-        if np.any(le & lt):
-            keep[i] = False
-    return keep
+    """Objective matrix (n, k) in minimisation form (maximised objectives negated, objectives/table.py)."""
+    return to_minimised(df[list(objectives)].to_numpy(dtype=float).reshape(len(df), len(objectives)), objectives)
 
 
 def pareto_subset(df: pd.DataFrame, objectives: Sequence[str] = OBJECTIVES,
@@ -64,7 +50,7 @@ def pareto_subset(df: pd.DataFrame, objectives: Sequence[str] = OBJECTIVES,
         d = d[d["feasible"].astype(bool)]
     if d.empty:
         return d.copy()
-    return d[non_dominated(minimised(d, objectives))].copy()
+    return d.iloc[nondominated(minimised(d, objectives))].copy()
 
 
 def normalised_badness(df: pd.DataFrame, objectives: Sequence[str] = OBJECTIVES,
@@ -216,32 +202,20 @@ def pick(pareto: pd.DataFrame, req: PickRequest) -> pd.Series:
 def pick_from_run(run: object, req: PickRequest, eval_id: int | None = None,
                   params_out: object = None) -> dict[str, object]:
     """Pick from a run's Pareto set (or show `eval_id`); the JSON-friendly record printed by `modgait pick`."""
-    import json
-    from pathlib import Path
-
-    from modgait.analysis import runs
-    from modgait.gait.params import variable_names
-    from modgait.store.atomic import atomic_write_text
-
-    data = runs.load_run(Path(str(run)))
+    data = load_run(Path(str(run)))
     pareto = data.pareto
-    n_legs = sum(1 for c in pareto.columns if str(c).startswith("L") and str(c)[1:].isdigit())
     if eval_id is not None:
-        from modgait.store.runstore import RunStore
-
         with RunStore(data.run_dir) as st:
-            sol = st.solution(eval_id)
+            st.solution(eval_id)  # a UserError for an eval_id the run does not hold
             df = st.evaluations()
         row = df[df["eval_id"] == eval_id].iloc[0]
         rule = f"eval_id {eval_id} as asked"
         in_pareto = bool((pareto["eval_id"] == eval_id).any())
-        n_legs = (sol.x.size - 2) // 2
     else:
         row = pick(pareto, req)
         rule = req.describe()
         in_pareto = True
-    names = variable_names(n_legs)
-    params = {k: float(row[k]) for k in names}
+    params = {k: float(row[k]) for k in data.variables}
     metric_keys = ("speed", "stability", "load", "peak_load", "max_connector_force_n", "max_bending_moment_nm",
                    "max_torque_nm", "torque_violation", "distance_x_m", "distance_y_m", "duration_s", "success",
                    "fell", "feasible", "status", "generation")

@@ -15,10 +15,14 @@ from __future__ import annotations
 import re
 import warnings
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
+
+from modgait.analysis import runs
+from modgait.core.atomic import atomic_write_text
 
 MIN_OBS_PER_REGRESSOR = 5
 COND_LIMIT = 30.0
@@ -101,7 +105,7 @@ def vif(z: np.ndarray) -> np.ndarray:
 def regress_load(df: pd.DataFrame, target: str = "load", sample: str = "pareto",
                  n_legs: int | None = None) -> RegressionResult:
     """OLS of `target` on beta, H, L_i, V_i over the rows of `df` (see the module docstring)."""
-    import statsmodels.api as sm
+    import statsmodels.api as sm  # deferred: statsmodels takes seconds to import
 
     n_legs = leg_count(df) if n_legs is None else n_legs
     spec = [(c, g) for c, g in regressors(n_legs) if c in df.columns]
@@ -176,10 +180,6 @@ def regress_load(df: pd.DataFrame, target: str = "load", sample: str = "pareto",
 
 def write_csv(res: RegressionResult, path: Any) -> None:
     """One CSV, atomically: rows of kind coef (per variable), group (joint F-test) and model (fit statistics)."""
-    from pathlib import Path
-
-    from modgait.store.atomic import atomic_write_text
-
     coef = res.table.assign(kind="coef")
     groups = res.groups.assign(kind="group", variable=res.groups["group"])
     model = pd.DataFrame([{"kind": "model", "variable": k, "value": v} for k, v in (
@@ -192,10 +192,6 @@ def write_csv(res: RegressionResult, path: Any) -> None:
 
 def regress_run(run: Any, all_feasible: bool = False, csv: Any = None) -> tuple[RegressionResult, Any]:
     """Regress a run's Pareto set (or all feasible evaluations); write the CSV (default RUN/regression.csv)."""
-    from pathlib import Path
-
-    from modgait.analysis import runs
-
     data = runs.load_run(run)
     df = runs.all_feasible(run) if all_feasible else data.pareto
     res = regress_load(df, sample="all feasible" if all_feasible else "pareto")

@@ -11,40 +11,29 @@ from __future__ import annotations
 import html
 import json
 import math
+import os
 from collections.abc import Sequence
 from importlib import resources
+from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
 from modgait.analysis import paper
-from modgait.analysis.pareto import OBJECTIVES, knee_index
+from modgait.analysis.figures import pareto_3d
+from modgait.analysis.pareto import knee_index
+from modgait.analysis.runs import load_run
+from modgait.core.atomic import atomic_write_text
+from modgait.core.errors import UserError
+from modgait.core.jsonsafe import json_safe
+from modgait.objectives.table import OBJECTIVES
+from modgait.robot.assembly import build_robot
+from modgait.solution.curves import solution_curves
 
 METRIC_KEYS: tuple[str, ...] = (
     "speed", "stability", "load", "peak_load", "max_connector_force_n", "max_bending_moment_nm", "max_torque_nm",
     "torque_violation", "distance_x_m", "distance_y_m", "duration_s", "success", "fell", "clamped_targets",
 )
-
-
-def _py(v: Any) -> Any:
-    if isinstance(v, (np.bool_, bool)):
-        return bool(v)
-    if isinstance(v, (np.integer,)):
-        return int(v)
-    if isinstance(v, (np.floating, float)):
-        f = float(v)
-        return f if math.isfinite(f) else None
-    return v
-
-
-def param_columns(df: pd.DataFrame) -> list[str]:
-    """Decision-variable columns present in a run's DataFrame, in vector order."""
-    import re
-
-    ls = sorted((c for c in df.columns if re.fullmatch(r"L\d+", str(c))), key=lambda c: int(c[1:]))
-    vs = sorted((c for c in df.columns if re.fullmatch(r"V\d+", str(c))), key=lambda c: int(c[1:]))
-    return ls + vs + [c for c in ("H", "beta") if c in df.columns]
 
 
 def hover_text(row: pd.Series, params: Sequence[str]) -> str:
@@ -57,18 +46,21 @@ def hover_text(row: pd.Series, params: Sequence[str]) -> str:
             f"L (m): {lv}<br>V (m/s): {vv}<br>H {row['H']:.3f} m · beta {row['beta']:.3f}")
 
 
-def report_data(pareto: pd.DataFrame, curves: Sequence[dict[str, Any]] | None, info: dict[str, Any],
-                legs: Sequence[str], torque_max_nm: float, run_arg: str) -> dict[str, Any]:
-    """The JSON the page embeds (one record per Pareto solution, in the order of `pareto`)."""
-    params = param_columns(pareto)
+def report_data(pareto: pd.DataFrame, variables: Sequence[str], curves: Sequence[dict[str, Any]] | None,
+                info: dict[str, Any], legs: Sequence[str], torque_max_nm: float, run_arg: str) -> dict[str, Any]:
+    """The JSON the page embeds (one record per Pareto solution, in the order of `pareto`).
+
+    `variables`: the run's decision-variable names in vector order (RunStore.variables()).
+    """
+    params = list(variables)
     sols = []
     for i, (_, row) in enumerate(pareto.iterrows()):
-        m_all = {k: _py(row[k]) for k in METRIC_KEYS if k in row.index}
+        m_all = {k: json_safe(row[k]) for k in METRIC_KEYS if k in row.index}
         sols.append({
             "eval_id": int(row["eval_id"]),
             "success": bool(row["success"]),
             "params": {c: round(float(row[c]), 5) for c in params},
-            "metrics": {k: _py(row[k]) for k in OBJECTIVES},
+            "metrics": {k: json_safe(row[k]) for k in OBJECTIVES},
             "metrics_all": m_all,
             "hover": hover_text(row, params),
             "curves": (curves[i] if curves is not None and i < len(curves) else None),
@@ -142,6 +134,7 @@ margin:6px 0;padding:6px 8px}code{background:#f1f1f1;padding:0 3px}
 
 def build_html(data: dict[str, Any], title: str, compare: dict[str, Any] | None) -> str:
     """The whole page as one string (plotly.js, data and script inline)."""
+    # deferred: plotly is slow to import
     import plotly.offline
 
     n = len(data["solutions"])
@@ -200,19 +193,11 @@ shell: <code>modgait pick RUN --prefer knee</code>, <code>--weights 1,1,2</code>
 
 def write_html(path: Any, page: str) -> None:
     """Write the page atomically."""
-    from pathlib import Path
-
-    from modgait.store.atomic import atomic_write_text
-
     atomic_write_text(Path(path), page)
 
 
 def find_compare(run_dir: Any, explicit: Any = None) -> dict[str, Any] | None:
     """The compare.json to show: the given one, else one in the run folder or its parent (compare's layout)."""
-    from pathlib import Path
-
-    from modgait.errors import UserError
-
     if explicit is not None:
         p = Path(explicit)
         if not p.is_file():
@@ -231,17 +216,9 @@ def find_compare(run_dir: Any, explicit: Any = None) -> dict[str, Any] | None:
 def write_report(run: Any, out: Any = None, curves: bool = True, n_samples: int = 200, compare_path: Any = None,
                  n_workers: int = 0) -> list[Any]:
     """Write RUN/report.html (or `out`) and the static 3-D Pareto figure RUN/pareto3d.png / .pdf."""
-    import os
-    from pathlib import Path
-
-    from modgait.analysis.curves import solution_curves
-    from modgait.analysis.figures import pareto_3d
-    from modgait.analysis.runs import load_run
-    from modgait.robot.assembly import build_robot
-
     data = load_run(run)
     pareto = data.pareto.reset_index(drop=True)
-    params = param_columns(pareto)
+    params = data.variables
     workers = n_workers if n_workers > 0 else (os.cpu_count() or 1)
     cv = None
     if curves and len(pareto):
@@ -264,7 +241,7 @@ def write_report(run: Any, out: Any = None, curves: bool = True, n_samples: int 
         info["re-simulation check"] = (f"curves reproduce the stored f_load of {len(diffs)}/{len(cv)} solutions "
                                        f"(max |difference| {worst:.2g})" + ("" if worst <= 1e-6 else
                                                                             " — WARNING: not deterministic"))
-    page_data = report_data(pareto, cv, info, legs, data.problem.objectives.torque_max_nm, str(run))
+    page_data = report_data(pareto, params, cv, info, legs, data.problem.objectives.torque_max_nm, str(run))
     title = f"modgait report: {data.label()}"
     page = build_html(page_data, title, find_compare(data.run_dir, compare_path))
     path = Path(out) if out is not None else data.run_dir / "report.html"

@@ -2,26 +2,8 @@
 
 from __future__ import annotations
 
-import sys
+# Each module registers its commands on `app` when imported (one file per command group).
+from modgait.cli import analysis, core, deploy, media, optimize
+from modgait.cli.app import app, main
 
-import typer
-
-from modgait.errors import UserError
-
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
-                  help="Load-aware multi-objective gait generation for legged modular robots.")
-
-# Each module registers its commands on `app` (one file per command group).
-from modgait.cli import analysis, core, deploy, media, optimize  # noqa: E402,F401,I001
-
-
-def main() -> None:
-    """Entry point: user errors print one line to stderr and exit with code 2, no traceback."""
-    try:
-        app()  # standalone: click reports usage errors itself (exit code 2)
-    except UserError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        sys.exit(2)
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        sys.exit(130)
+__all__ = ["analysis", "app", "core", "deploy", "main", "media", "optimize"]

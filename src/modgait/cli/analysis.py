@@ -8,19 +8,20 @@ from typing import Annotated, Any
 
 import typer
 
-from modgait.cli import app
+from modgait.analysis.tables import print_compare, print_pick, print_regression
+from modgait.cli.app import app
 from modgait.cli.options import (
-    ConfigOpt,
+    NO_PROBLEM,
     EngineOpt,
-    GaitOpt,
     JsonOpt,
     MaxWalkOpt,
     MinCyclesOpt,
-    RobotOpt,
-    SlopeOpt,
-    StepOpt,
-    TerrainOpt,
+    ProblemOptions,
+    optimize_problem,
+    problem_options,
 )
+from modgait.core.errors import UserError
+from modgait.problem.optimize_config import build_optimize_config, fit_partitions
 
 RunArg = Annotated[Path, typer.Argument(help="run folder (holding run.sqlite) or the run.sqlite file")]
 PopOpt = Annotated[int | None, typer.Option("--pop", help="population size (paper: 91)")]
@@ -36,27 +37,24 @@ def _runtime(runner: str | None, workers: int | None) -> dict[str, Any]:
 
 
 @app.command()
+@problem_options("config", "robot", "gait", "terrain", "slope_deg", "step_height_m", "engine", "max_walk_s",
+                 "min_cycles")
 def compare(
-    config: ConfigOpt = None, robot: RobotOpt = None, gait: GaitOpt = None, terrain: TerrainOpt = None,
-    slope_deg: SlopeOpt = None, step_height_m: StepOpt = None, engine: EngineOpt = None,
-    max_walk_s: MaxWalkOpt = None, min_cycles: MinCyclesOpt = None, pop: PopOpt = None,
+    problem: ProblemOptions = NO_PROBLEM, pop: PopOpt = None,
     generations: GenOpt = None, seed: SeedOpt = None,
     runner: RunnerOpt = None, workers: WorkersOpt = None,
     out: Annotated[Path | None, typer.Option("--out", help="folder (default runs/compare-ROBOT-GAIT-TERRAIN)")] = None,
     json_out: JsonOpt = False, quiet: QuietOpt = False,
 ) -> None:
     """Proposed (speed, stability, load) vs comparative (speed, stability) method: same seed and budget."""
-    from modgait.analysis.compare import markdown_table, run_compare
-    from modgait.analysis.matrix import fit_partitions
-    from modgait.cli.options import problem_from_options
-    from modgait.optimize.config import build_optimize_config, default_gait
+    from modgait.analysis.compare import markdown_table  # deferred: pandas, pymoo
+    from modgait.experiments.compare import run_compare  # deferred: pandas, pymoo
 
-    problem = problem_from_options(config, robot, default_gait(config, gait), None, terrain, slope_deg, step_height_m,
-                                   None, engine, None, max_walk_s, min_cycles)
+    config, prob = optimize_problem(problem)
     opt = {"pop_size": pop, "generations": generations, "seed": seed, **_runtime(runner, workers)}
     if pop is not None:
         opt["partitions"] = fit_partitions(3, pop)
-    base = build_optimize_config(config, problem, opt)
+    base = build_optimize_config(config, prob, opt)
     if out is None:
         p = base.problem
         out = Path("runs") / f"compare-{Path(p.robot).stem}-{p.gait.pattern}-{p.terrain.kind}"
@@ -64,8 +62,6 @@ def compare(
     if json_out:
         print(json.dumps(d))
         return
-    from modgait.analysis.tables import print_compare
-
     print_compare(res)
     print(markdown_table(res).splitlines()[-1])
     print("wrote " + ", ".join(d["files"]))
@@ -84,8 +80,8 @@ def matrix(
     json_out: JsonOpt = False, quiet: QuietOpt = False,
 ) -> None:
     """The experiment matrix (legs x gait x terrain), resumable: a restart finishes only the missing cells."""
-    from modgait.analysis import matrix as mx
-    from modgait.errors import UserError
+    from modgait.analysis import matrix as mx  # deferred: pandas
+    from modgait.experiments.matrix import experiment_matrix  # deferred: pandas, pymoo
 
     try:
         leg_list = [int(v) for v in mx.parse_list(legs, "legs") or []] or None
@@ -96,7 +92,7 @@ def matrix(
                 else 10, "seed": seed if seed is not None else 1, "engine": engine or "mujoco",
                 "max_walk_s": max_walk_s, "min_cycles": min_cycles}
     log = (lambda s: None) if json_out else print
-    manifest = mx.experiment_matrix(cells, out, settings, _runtime(runner, workers),
+    manifest = experiment_matrix(cells, out, settings, _runtime(runner, workers),
                                     progress=not (quiet or json_out), log=log)
     if json_out:
         print(json.dumps(mx.matrix_json(manifest)))
@@ -114,14 +110,12 @@ def regress(
     json_out: JsonOpt = False,
 ) -> None:
     """OLS of load on beta, H, L_i, V_i (by the paper's three groups) over the Pareto set; table and CSV."""
-    from modgait.analysis.regression import regress_run
+    from modgait.analysis.regression import regress_run  # deferred: pandas
 
     res, path = regress_run(run, all_feasible, csv)
     if json_out:
         print(json.dumps({**res.to_dict(), "csv": str(path)}))
         return
-    from modgait.analysis.tables import print_regression
-
     print_regression(res)
     print(f"wrote {path}")
 
@@ -137,7 +131,7 @@ def report(
     workers: Annotated[int, typer.Option("--workers", help="threads for the re-simulation (0 = all cores)")] = 0,
 ) -> None:
     """One self-contained HTML report (interactive 3-D Pareto front, picking, curves) plus static figures."""
-    from modgait.analysis.report import write_report
+    from modgait.analysis.report import write_report  # deferred: pandas, pymoo
 
     files = write_report(run, out, curves=not no_curves, n_samples=samples, compare_path=compare_json,
                          n_workers=workers)
@@ -159,7 +153,7 @@ def pick(
     json_out: JsonOpt = False,
 ) -> None:
     """Choose one Pareto solution by priority (the report's rule) and print it with its eval_id."""
-    from modgait.analysis.pareto import PickRequest, parse_weights, pick_from_run
+    from modgait.analysis.pareto import PickRequest, parse_weights, pick_from_run  # deferred: pandas, pymoo
 
     req = PickRequest(prefer=prefer, weights=parse_weights(weights) if weights else None, min_speed=min_speed,
                       min_stability=min_stability, max_load=max_load, success_only=success_only)
@@ -167,6 +161,4 @@ def pick(
     if json_out:
         print(json.dumps(out))
         return
-    from modgait.analysis.tables import print_pick
-
     print_pick(out)

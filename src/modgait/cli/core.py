@@ -8,43 +8,24 @@ from typing import Annotated
 
 import typer
 
-from modgait.cli import app
-from modgait.cli.options import (
-    ConfigOpt,
-    EngineOpt,
-    FrictionOpt,
-    GaitOpt,
-    JsonOpt,
-    MaxWalkOpt,
-    MinCyclesOpt,
-    PhasesOpt,
-    RobotOpt,
-    SlopeOpt,
-    StepOpt,
-    TerrainOpt,
-    TorqueOpt,
-    problem_from_options,
-)
+from modgait.analysis.tables import print_evaluation
+from modgait.cli.app import app
+from modgait.cli.options import NO_PROBLEM, EngineOpt, JsonOpt, ProblemOptions, problem_from_options, problem_options
+from modgait.problem.evaluator import evaluate_single
+from modgait.solution.model_export import export_model_file
 
 
 @app.command()
+@problem_options()
 def evaluate(
-    config: ConfigOpt = None, robot: RobotOpt = None, gait: GaitOpt = None, phases: PhasesOpt = None,
-    terrain: TerrainOpt = None, slope_deg: SlopeOpt = None, step_height_m: StepOpt = None,
-    friction: FrictionOpt = None, engine: EngineOpt = None, torque_max_nm: TorqueOpt = None,
-    max_walk_s: MaxWalkOpt = None, min_cycles: MinCyclesOpt = None,
+    problem: ProblemOptions = NO_PROBLEM,
     params: Annotated[str | None, typer.Option("--params", help="JSON file of gait parameters")] = None,
     set_: Annotated[str | None, typer.Option("--set", help="e.g. L=0.2,V=0.1,H=0.15,beta=0.6")] = None,
     stand: Annotated[bool, typer.Option("--stand", help="standing trial (no stepping)")] = False,
     json_out: JsonOpt = False,
 ) -> None:
     """Simulate one gait (or a standing trial) and print its objectives and metrics."""
-    from modgait.analysis.tables import print_evaluation
-    from modgait.evaluate import evaluate_single
-
-    cfg = problem_from_options(config, robot, gait, phases, terrain, slope_deg, step_height_m, friction, engine,
-                               torque_max_nm, max_walk_s, min_cycles)
-    out = evaluate_single(cfg, set_, params, stand)
+    out = evaluate_single(problem_from_options(problem), set_, params, stand)
     if json_out:
         print(json.dumps(out))
     else:
@@ -52,17 +33,14 @@ def evaluate(
 
 
 @app.command("export-model")
+@problem_options("robot", "config", "terrain")
 def export_model(
-    robot: RobotOpt = None, config: ConfigOpt = None, terrain: TerrainOpt = None,
+    problem: ProblemOptions = NO_PROBLEM,
     fmt: Annotated[str, typer.Option("--format", help="mjcf | urdf")] = "mjcf",
     out: Annotated[Path, typer.Option("-o", "--out", help="output file")] = Path("robot.xml"),
 ) -> None:
     """Write the robot's engine model (MJCF for MuJoCo, URDF for PyBullet) for inspection."""
-    from modgait.sim.export import export_model_file
-
-    cfg = problem_from_options(config, robot, None, None, terrain)
-    path = export_model_file(cfg, fmt, out)
-    print(f"wrote {path}")
+    print(f"wrote {export_model_file(problem_from_options(problem), fmt, out)}")
 
 
 @app.command()
@@ -76,7 +54,7 @@ def bench(
     optimize: Annotated[bool, typer.Option("--optimize", help="time the paper's default optimisation")] = False,
 ) -> None:
     """Measure throughput: evaluations/s, steps/s end to end vs raw engine stepping, in one run."""
-    from modgait import bench as b
+    from modgait.experiments import bench as b  # deferred: pulls in pymoo (the optimisation benchmark)
 
     if engines:
         res = b.bench_engines(n=n, seconds=seconds, workers=workers)

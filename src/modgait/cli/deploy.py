@@ -10,7 +10,32 @@ from typing import Annotated
 
 import typer
 
-from modgait.cli import app
+from modgait.cli.app import app
+from modgait.core.errors import UserError
+from modgait.deploy import DeployInterrupted, deploy_trajectory, load_trajectory
+
+
+def parse_legs_map(text: str) -> dict[int, str]:
+    """Parse ``"1=/dev/ttyUSB0,2=loop://"`` into {leg: port}; UserError naming --legs-map on bad syntax."""
+    out: dict[int, str] = {}
+    for item in (s.strip() for s in text.split(",")):
+        if not item:
+            continue
+        key, sep, port = item.partition("=")
+        if not sep or not port.strip():
+            raise UserError(f"--legs-map: {item!r} is not LEG=PORT; fix: write e.g. 1=/dev/ttyUSB0,2=/dev/ttyUSB1")
+        try:
+            leg = int(key.strip())
+        except ValueError as exc:
+            raise UserError(f"--legs-map: leg {key.strip()!r} is not an integer; fix: use leg numbers 1..254") from exc
+        if not 1 <= leg <= 254:
+            raise UserError(f"--legs-map: leg {leg} outside 1..254; fix: use the trajectory's leg numbers")
+        if leg in out:
+            raise UserError(f"--legs-map: leg {leg} given twice; fix: list every leg once")
+        out[leg] = port.strip()
+    if not out:
+        raise UserError("--legs-map: empty; fix: write e.g. 1=/dev/ttyUSB0,2=/dev/ttyUSB1")
+    return out
 
 
 @app.command()
@@ -23,14 +48,12 @@ def deploy(
     json_out: Annotated[bool, typer.Option("--json", help="print the summary as JSON")] = False,
 ) -> None:
     """Stream a trajectory to the leg controllers over USB serial (framed protocol, docs/protocol.md)."""
-    from modgait.deploy import DeployInterrupted, deploy_trajectory, load_trajectory
-    from modgait.errors import UserError
-
     if port is None and legs_map is None and not dry_run:
         raise UserError("--port: give a serial port (or --legs-map, or --dry-run)")
     traj = load_trajectory(trajectory)
+    ports = None if legs_map is None else parse_legs_map(legs_map)
     try:
-        summary = deploy_trajectory(traj, port=port, legs_map=legs_map, dry_run=dry_run, force=force)
+        summary = deploy_trajectory(traj, port=port, legs_map=ports, dry_run=dry_run, force=force)
     except DeployInterrupted as exc:
         print(exc.summary.describe(), file=sys.stderr)
         raise typer.Exit(130) from None

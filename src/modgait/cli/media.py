@@ -4,26 +4,15 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from modgait.cli import app
-from modgait.cli.options import (
-    ConfigOpt,
-    EngineOpt,
-    FrictionOpt,
-    GaitOpt,
-    JsonOpt,
-    MaxWalkOpt,
-    PhasesOpt,
-    RobotOpt,
-    SlopeOpt,
-    StepOpt,
-    TerrainOpt,
-    TorqueOpt,
-    problem_from_options,
-)
+from modgait.cli.app import app
+from modgait.cli.options import MEDIA_FLAGS, NO_PROBLEM, JsonOpt, ProblemOptions, problem_from_options, problem_options
+
+if TYPE_CHECKING:
+    from modgait.solution.source import SolutionSource
 
 RunArg = Annotated[Path | None, typer.Argument(help="optimisation run (folder or .sqlite); with --solution ID",
                                                show_default=False)]
@@ -33,21 +22,11 @@ SetOpt = Annotated[str | None, typer.Option("--set", help="e.g. L=0.2,V=0.1,H=0.
 
 
 def _source(run: Path | None, solution: int | None, params: str | None, set_: str | None,
-            opts: dict[str, Any]) -> Any:
+            problem: ProblemOptions) -> SolutionSource:
     """Resolve the gait from RUN --solution or from the problem options (+ --params / --set)."""
-    from modgait.analysis.solution_source import resolve_solution
+    from modgait.solution.source import resolve_solution  # deferred: pandas (the run store)
 
-    flags = [f"--{k.replace('_', '-')}" for k, v in opts.items() if v is not None]
-    return resolve_solution(run, solution, lambda: problem_from_options(**opts), params, set_, flags)
-
-
-def _problem_opts(config: Path | None, robot: str | None, gait: str | None, phases: str | None,
-                  terrain: str | None, slope_deg: float | None, step_height_m: float | None,
-                  friction: float | None, engine: str | None, torque_max_nm: float | None,
-                  max_walk_s: float | None) -> dict[str, Any]:
-    return {"config": config, "robot": robot, "gait": gait, "phases": phases, "terrain": terrain,
-            "slope_deg": slope_deg, "step_height_m": step_height_m, "friction": friction, "engine": engine,
-            "torque_max_nm": torque_max_nm, "max_walk_s": max_walk_s}
+    return resolve_solution(run, solution, lambda: problem_from_options(problem), params, set_, problem.flags())
 
 
 def _objectives_line(m: dict[str, Any]) -> str:
@@ -56,12 +35,10 @@ def _objectives_line(m: dict[str, Any]) -> str:
 
 
 @app.command()
+@problem_options(*MEDIA_FLAGS)
 def render(
-    run: RunArg = None, solution: SolutionOpt = None,
-    config: ConfigOpt = None, robot: RobotOpt = None, gait: GaitOpt = None, phases: PhasesOpt = None,
-    terrain: TerrainOpt = None, slope_deg: SlopeOpt = None, step_height_m: StepOpt = None,
-    friction: FrictionOpt = None, engine: EngineOpt = None, torque_max_nm: TorqueOpt = None,
-    max_walk_s: MaxWalkOpt = None, params: ParamsOpt = None, set_: SetOpt = None,
+    run: RunArg = None, solution: SolutionOpt = None, problem: ProblemOptions = NO_PROBLEM,
+    params: ParamsOpt = None, set_: SetOpt = None,
     out: Annotated[Path, typer.Option("-o", "--out", help="video file: .mp4 or .gif")] = Path("gait.mp4"),
     seconds: Annotated[float | None, typer.Option("--seconds", help="video length (default: the evaluation)")]
     = None,
@@ -76,11 +53,9 @@ def render(
     json_out: JsonOpt = False,
 ) -> None:
     """Render a video of a gait on its terrain (headless MuJoCo, tracking camera, overlay)."""
-    from modgait.media import render_solution
+    from modgait.solution.render import render_solution  # deferred: mujoco (and pandas, the run store)
 
-    opts = _problem_opts(config, robot, gait, phases, terrain, slope_deg, step_height_m, friction, engine,
-                         torque_max_nm, max_walk_s)
-    src = _source(run, solution, params, set_, opts)
+    src = _source(run, solution, params, set_, problem)
     res = render_solution(src, out, seconds, fps, size, overlay, azimuth, elevation, distance)
     if json_out:
         print(json.dumps(res))
@@ -92,23 +67,19 @@ def render(
 
 
 @app.command("plot-gait")
+@problem_options(*MEDIA_FLAGS)
 def plot_gait(
-    run: RunArg = None, solution: SolutionOpt = None,
-    config: ConfigOpt = None, robot: RobotOpt = None, gait: GaitOpt = None, phases: PhasesOpt = None,
-    terrain: TerrainOpt = None, slope_deg: SlopeOpt = None, step_height_m: StepOpt = None,
-    friction: FrictionOpt = None, engine: EngineOpt = None, torque_max_nm: TorqueOpt = None,
-    max_walk_s: MaxWalkOpt = None, params: ParamsOpt = None, set_: SetOpt = None,
+    run: RunArg = None, solution: SolutionOpt = None, problem: ProblemOptions = NO_PROBLEM,
+    params: ParamsOpt = None, set_: SetOpt = None,
     out: Annotated[Path, typer.Option("-o", "--out", help="figure file: .png, .pdf or .svg")] = Path("gait.png"),
     series: Annotated[bool, typer.Option("--series/--no-series", help="load and torque panels")] = True,
     dpi: Annotated[int, typer.Option("--dpi", min=30, max=600, help="resolution of a .png")] = 100,
     json_out: JsonOpt = False,
 ) -> None:
     """Plot a gait's diagram (stance/swing per leg: planned and engine contacts), joint load and torques."""
-    from modgait.media import plot_solution
+    from modgait.solution.plots import plot_solution  # deferred: matplotlib (and pandas, the run store)
 
-    opts = _problem_opts(config, robot, gait, phases, terrain, slope_deg, step_height_m, friction, engine,
-                         torque_max_nm, max_walk_s)
-    src = _source(run, solution, params, set_, opts)
+    src = _source(run, solution, params, set_, problem)
     res = plot_solution(src, out, series, dpi)
     if json_out:
         print(json.dumps(res))
@@ -119,12 +90,10 @@ def plot_gait(
 
 
 @app.command("export-trajectory")
+@problem_options(*MEDIA_FLAGS)
 def export_trajectory(
-    run: RunArg = None, solution: SolutionOpt = None,
-    config: ConfigOpt = None, robot: RobotOpt = None, gait: GaitOpt = None, phases: PhasesOpt = None,
-    terrain: TerrainOpt = None, slope_deg: SlopeOpt = None, step_height_m: StepOpt = None,
-    friction: FrictionOpt = None, engine: EngineOpt = None, torque_max_nm: TorqueOpt = None,
-    max_walk_s: MaxWalkOpt = None, params: ParamsOpt = None, set_: SetOpt = None,
+    run: RunArg = None, solution: SolutionOpt = None, problem: ProblemOptions = NO_PROBLEM,
+    params: ParamsOpt = None, set_: SetOpt = None,
     rate: Annotated[float, typer.Option("--rate", help="sample rate (Hz)")] = 240.0,
     cycles: Annotated[int | None, typer.Option("--cycles", help="gait cycles (default: the evaluated ones)")]
     = None,
@@ -135,11 +104,9 @@ def export_trajectory(
     json_out: JsonOpt = False,
 ) -> None:
     """Export per-leg, per-joint target angles at --rate Hz with the metadata a controller needs."""
-    from modgait.media import export_solution
+    from modgait.solution.trajectory import export_solution  # deferred: pandas (the run store)
 
-    opts = _problem_opts(config, robot, gait, phases, terrain, slope_deg, step_height_m, friction, engine,
-                         torque_max_nm, max_walk_s)
-    src = _source(run, solution, params, set_, opts)
+    src = _source(run, solution, params, set_, problem)
     res = export_solution(src, out, rate, cycles, check)
     if json_out:
         print(json.dumps(res))
@@ -171,7 +138,7 @@ def replay_trajectory(
     json_out: JsonOpt = False,
 ) -> None:
     """Replay an exported trajectory in simulation and compare its objectives with the recorded ones."""
-    from modgait.media import replay_trajectory_file
+    from modgait.solution.trajectory import replay_trajectory_file  # deferred: pandas (the run store)
 
     res = replay_trajectory_file(path, interp).to_dict()
     if json_out:

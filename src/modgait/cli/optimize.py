@@ -8,24 +8,12 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+from rich.console import Console
 
-from modgait.cli import app
-from modgait.cli.options import (
-    ConfigOpt,
-    EngineOpt,
-    FrictionOpt,
-    GaitOpt,
-    JsonOpt,
-    MaxWalkOpt,
-    MinCyclesOpt,
-    PhasesOpt,
-    RobotOpt,
-    SlopeOpt,
-    StepOpt,
-    TerrainOpt,
-    TorqueOpt,
-    problem_from_options,
-)
+from modgait.cli.app import app
+from modgait.cli.options import NO_PROBLEM, JsonOpt, ProblemOptions, optimize_problem, problem_options
+from modgait.core.errors import UserError
+from modgait.problem.optimize_config import build_optimize_config
 
 RunnerOpt = Annotated[str | None, typer.Option("--runner", help="serial | processes (default) | dask")]
 WorkersOpt = Annotated[int | None, typer.Option("--workers", help="threads/processes (0 = all cores)")]
@@ -38,8 +26,7 @@ NoProgressOpt = Annotated[bool, typer.Option("--no-progress", help="no progress 
 
 def _runtime(runner: str | None, workers: int | None, scheduler: str | None, dask_local: int | None,
              task_timeout_s: float | None, retries: int | None) -> dict[str, Any]:
-    if runner is None and (scheduler or dask_local):
-        runner = "dask"
+    """Where evaluations run (None: not given; OptimizeConfig decides that a scheduler means Dask)."""
     return {"runner": runner, "workers": workers, "scheduler": scheduler, "dask_local": dask_local,
             "task_timeout_s": task_timeout_s, "retries": retries}
 
@@ -47,8 +34,6 @@ def _runtime(runner: str | None, workers: int | None, scheduler: str | None, das
 def _floats(flag: str, text: str | None) -> tuple[float, ...] | None:
     if text is None:
         return None
-    from modgait.errors import UserError
-
     try:
         return tuple(float(v) for v in text.split(","))
     except ValueError:
@@ -59,10 +44,8 @@ def _report(summary: Any, json_out: bool) -> None:
     if json_out:
         print(json.dumps(summary.to_json()))
         return
-    from rich.console import Console
-
-    from modgait.optimize.artefacts import summary_table
-    from modgait.store.runstore import RunStore
+    from modgait.optimize.artefacts import summary_table  # deferred: pandas
+    from modgait.store.runstore import RunStore  # deferred: pandas
 
     console = Console()
     with RunStore(summary.run_dir) as st:
@@ -71,11 +54,9 @@ def _report(summary: Any, json_out: bool) -> None:
 
 
 @app.command()
+@problem_options()
 def optimize(
-    config: ConfigOpt = None, robot: RobotOpt = None, gait: GaitOpt = None, phases: PhasesOpt = None,
-    terrain: TerrainOpt = None, slope_deg: SlopeOpt = None, step_height_m: StepOpt = None,
-    friction: FrictionOpt = None, engine: EngineOpt = None, torque_max_nm: TorqueOpt = None,
-    max_walk_s: MaxWalkOpt = None, min_cycles: MinCyclesOpt = None,
+    problem: ProblemOptions = NO_PROBLEM,
     objectives: Annotated[str | None, typer.Option("--objectives", help="speed,stability,load (default) or "
                                                    "speed,stability (the comparative method)")] = None,
     pop: Annotated[int | None, typer.Option("--pop", help="population size (default 91)")] = None,
@@ -101,17 +82,15 @@ def optimize(
     json_out: JsonOpt = False, no_progress: NoProgressOpt = False,
 ) -> None:
     """Optimise gait parameters with NSGA-III into a resumable run folder (SQLite, Pareto CSV/PNG, summary)."""
-    from modgait.optimize.config import build_optimize_config, default_gait
-    from modgait.optimize.run import run_optimization
+    from modgait.optimize.run import run_optimization  # deferred: pandas, pymoo
 
-    problem = problem_from_options(config, robot, default_gait(config, gait), phases, terrain, slope_deg,
-                                   step_height_m, friction, engine, torque_max_nm, max_walk_s, min_cycles)
+    config, prob = optimize_problem(problem)
     over = {"objectives": objectives, "pop_size": pop, "generations": generations, "partitions": partitions,
             "seed": seed, "crossover_prob": crossover_prob, "crossover_eta": crossover_eta,
             "mutation_prob": mutation_prob, "mutation_eta": mutation_eta, "hv_ref": _floats("--hv-ref", hv_ref),
             "chunk": chunk, "connect_timeout_s": connect_timeout_s,
             **_runtime(runner, workers, scheduler, dask_local, task_timeout_s, retries)}
-    cfg = build_optimize_config(config, problem, over)
+    cfg = build_optimize_config(config, prob, over)
     if out is None:
         p = cfg.problem
         out = Path("runs") / f"{Path(p.robot).stem}-{p.gait.pattern}-{p.terrain.kind}-s{cfg.seed}"
@@ -129,7 +108,7 @@ def resume(
     json_out: JsonOpt = False, no_progress: NoProgressOpt = False,
 ) -> None:
     """Continue a stopped run (Ctrl-C, crash, kill -9); ends with the result of an uninterrupted run."""
-    from modgait.optimize.run import resume_run
+    from modgait.optimize.run import resume_run  # deferred: pandas, pymoo
 
     over = {k: v for k, v in _runtime(runner, workers, scheduler, dask_local, task_timeout_s, retries).items()
             if v is not None}
@@ -144,6 +123,6 @@ def export(
     out: Annotated[Path | None, typer.Option("-o", "--out", help="output file (default RUN/evaluations.FMT)")] = None,
 ) -> None:
     """Export every evaluation of a run (one row each) to Parquet or CSV for pandas."""
-    from modgait.store.export import export_run
+    from modgait.store.export import export_run  # deferred: pandas, pyarrow
 
     print(f"wrote {export_run(run, fmt, out)}")

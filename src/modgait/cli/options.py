@@ -1,13 +1,20 @@
-"""Shared CLI option definitions and the mapping from options to a ProblemConfig override dict."""
+"""Shared CLI options: the problem flags (one ProblemOptions per command) and their mapping to a ProblemConfig."""
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+import inspect
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
-from modgait.config import ProblemConfig, build_problem
+from modgait.core.errors import UserError
+from modgait.problem.config import ConfigFile, ProblemConfig, build_problem, read_config
+from modgait.problem.optimize_config import default_gait
 
 ConfigOpt = Annotated[Path | None, typer.Option("--config", help="problem TOML file (see README)")]
 RobotOpt = Annotated[str | None, typer.Option("--robot", help="preset (quadruped, hexapod) or robot TOML file")]
@@ -24,26 +31,96 @@ MinCyclesOpt = Annotated[float | None, typer.Option("--min-cycles", help="gait c
                                                     "cover for a feasible gait (default 1, 0 = off)")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="print one JSON object")]
 
+# The problem flags, in ProblemOptions' field order: the parameter name and its typer option.
+PROBLEM_FLAGS: dict[str, Any] = {
+    "config": ConfigOpt, "robot": RobotOpt, "gait": GaitOpt, "phases": PhasesOpt, "terrain": TerrainOpt,
+    "slope_deg": SlopeOpt, "step_height_m": StepOpt, "friction": FrictionOpt, "engine": EngineOpt,
+    "torque_max_nm": TorqueOpt, "max_walk_s": MaxWalkOpt, "min_cycles": MinCyclesOpt,
+}
 
-def problem_from_options(config: Path | None = None, robot: str | None = None, gait: str | None = None,
-                         phases: str | None = None, terrain: str | None = None, slope_deg: float | None = None,
-                         step_height_m: float | None = None, friction: float | None = None,
-                         engine: str | None = None, torque_max_nm: float | None = None,
-                         max_walk_s: float | None = None, min_cycles: float | None = None) -> ProblemConfig:
-    """Combine a config file and command-line overrides into a validated ProblemConfig."""
-    from modgait.errors import UserError
 
-    ph: tuple[float, ...] | None = None
-    if phases is not None:
-        try:
-            ph = tuple(float(p) for p in phases.split(","))
-        except ValueError:
-            raise UserError(f"--phases: '{phases}' must be comma-separated numbers in [0, 1)") from None
-    over: dict[str, Any] = {
-        "robot": robot, "engine": engine,
-        "gait": {"pattern": gait, "phases": ph},
-        "terrain": {"kind": terrain, "slope_deg": slope_deg, "step_height_m": step_height_m, "friction": friction},
-        "objectives": {"torque_max_nm": torque_max_nm, "min_cycles": min_cycles},
-        "sim": {"max_walk_s": max_walk_s},
-    }
-    return build_problem(config, over)
+@dataclass(frozen=True)
+class ProblemOptions:
+    """The problem flags of a command (None: not given): a config file plus overrides of its problem."""
+
+    config: Path | None = None
+    robot: str | None = None
+    gait: str | None = None
+    phases: str | None = None
+    terrain: str | None = None
+    slope_deg: float | None = None
+    step_height_m: float | None = None
+    friction: float | None = None
+    engine: str | None = None
+    torque_max_nm: float | None = None
+    max_walk_s: float | None = None
+    min_cycles: float | None = None
+
+    def flags(self) -> list[str]:
+        """The flags given, e.g. ['--robot', '--max-walk-s'] (in the order of the fields)."""
+        return [f"--{f.name.replace('_', '-')}" for f in dataclasses.fields(self) if getattr(self, f.name) is not None]
+
+    def overrides(self) -> dict[str, Any]:
+        """The problem overrides as a nested dict (None: not given); parses --phases."""
+        ph: tuple[float, ...] | None = None
+        if self.phases is not None:
+            try:
+                ph = tuple(float(p) for p in self.phases.split(","))
+            except ValueError:
+                raise UserError(f"--phases: '{self.phases}' must be comma-separated numbers in [0, 1)") from None
+        return {
+            "robot": self.robot, "engine": self.engine,
+            "gait": {"pattern": self.gait, "phases": ph},
+            "terrain": {"kind": self.terrain, "slope_deg": self.slope_deg, "step_height_m": self.step_height_m,
+                        "friction": self.friction},
+            "objectives": {"torque_max_nm": self.torque_max_nm, "min_cycles": self.min_cycles},
+            "sim": {"max_walk_s": self.max_walk_s},
+        }
+
+
+NO_PROBLEM = ProblemOptions()  # the placeholder default of a command's `problem` parameter
+MEDIA_FLAGS = tuple(n for n in PROBLEM_FLAGS if n != "min_cycles")  # render / plot-gait / export-trajectory
+
+
+def problem_options(*names: str) -> Callable[[Callable[..., None]], Callable[..., None]]:
+    """Decorator: a command's `problem: ProblemOptions` parameter becomes the problem flags `names` (default all).
+
+    The flags take the place of `problem` in the command's signature, in the order given, each defaulting to
+    None; the command is called with them gathered into one ProblemOptions.
+    """
+    chosen = names or tuple(PROBLEM_FLAGS)
+
+    def wrap(cmd: Callable[..., None]) -> Callable[..., None]:
+        sig = inspect.signature(cmd, eval_str=True)
+        if "problem" not in sig.parameters:
+            raise TypeError(f"{cmd.__name__}: @problem_options needs a `problem: ProblemOptions` parameter")
+        params: list[inspect.Parameter] = []
+        for p in sig.parameters.values():
+            if p.name == "problem":
+                params += [inspect.Parameter(n, p.kind, default=None, annotation=PROBLEM_FLAGS[n]) for n in chosen]
+            else:
+                params.append(p)
+
+        @functools.wraps(cmd)
+        def command(**kwargs: Any) -> None:
+            opts = ProblemOptions(**{n: kwargs.pop(n) for n in chosen})
+            cmd(problem=opts, **kwargs)
+
+        command.__signature__ = sig.replace(parameters=params)  # type: ignore[attr-defined]
+        command.__annotations__ = {p.name: p.annotation for p in params}
+        return command
+
+    return wrap
+
+
+def problem_from_options(opts: ProblemOptions, config: ConfigFile | None = None) -> ProblemConfig:
+    """A validated ProblemConfig from the problem flags; `config`: opts.config already read (else it is read here)."""
+    over = opts.overrides()
+    return build_problem(config if config is not None else read_config(opts.config), over)
+
+
+def optimize_problem(opts: ProblemOptions) -> tuple[ConfigFile | None, ProblemConfig]:
+    """The config file (read once) and the problem of an optimisation: tetrapod unless a flag or the file names one."""
+    config = read_config(opts.config)
+    opts = dataclasses.replace(opts, gait=default_gait(config, opts.gait))
+    return config, problem_from_options(opts, config)

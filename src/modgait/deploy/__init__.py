@@ -1,24 +1,30 @@
-"""Deployment: trajectory files, framed serial protocol to leg controllers, CyberGear CAN codec."""
+"""Deployment: framed serial protocol to the leg controllers (ports, streamer, deploy session), CyberGear CAN codec.
 
-from modgait.deploy.serial_link import (
-    DeployInterrupted,
-    DeploySummary,
-    LinkError,
-    deploy_trajectory,
-    emergency_stop,
-    parse_legs_map,
-)
-from modgait.deploy.trajectory import Limits, Trajectory, load_trajectory, save_trajectory
+The trajectory file format lives in modgait.core.trajectory_file; its public names are re-exported here.
+"""
+
+from modgait.core.trajectory_file import Limits, Trajectory, load_trajectory, save_trajectory
+from modgait.deploy.ports import BytePort, FdPort, PortSpec, open_port
+from modgait.deploy.session import DeployInterrupted, check_deployable, deploy_trajectory, emergency_stop, plan_legs
+from modgait.deploy.streamer import LegPlan, LegStreamer, LinkError
+from modgait.deploy.summary import DeploySummary
 
 __all__ = [
+    "BytePort",
     "DeployInterrupted",
     "DeploySummary",
+    "FdPort",
+    "LegPlan",
+    "LegStreamer",
     "Limits",
     "LinkError",
+    "PortSpec",
     "Trajectory",
+    "check_deployable",
     "deploy_trajectory",
     "emergency_stop",
     "load_trajectory",
-    "parse_legs_map",
+    "open_port",
+    "plan_legs",
     "save_trajectory",
 ]

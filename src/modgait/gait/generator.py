@@ -1,4 +1,4 @@
-"""Gait timing and foot paths (DESIGN.md): phase, stance/swing, smooth swing profile, joint targets."""
+"""Gait timing and foot paths (docs/design.md): phase, stance/swing, smooth swing profile, joint targets."""
 
 from __future__ import annotations
 

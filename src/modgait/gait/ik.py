@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from modgait.core.errors import UserError
 from modgait.robot.multibody import LegKinematics, MultiBody
 
 _EPS = 1e-4
@@ -81,9 +82,8 @@ def standing_pose(robot: MultiBody) -> NDArray[np.float64]:
     feet = np.array([leg.stand_foot_base for leg in robot.legs])[None]
     q, clamped = robot_ik(robot, feet)
     if clamped.any():
-        from modgait.errors import UserError
 
         bad = [robot.legs[i].name for i in np.flatnonzero(clamped[0])]
         raise UserError(f"stance: the standing pose is unreachable for legs {bad}; change stance.foot_reach_m "
                         "or stance.height_m")
-    return q[0]
+    return np.asarray(q[0], dtype=float)

@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from modgait.errors import UserError
+from modgait.core.errors import UserError
 from modgait.gait.patterns import Pattern
 
 # Limits a bound may take at all (physical sanity), in SI units.
@@ -93,7 +93,7 @@ def decode(x: NDArray[np.float64], n_legs: int) -> GaitParams:
 
 def encode(p: GaitParams) -> NDArray[np.float64]:
     """Join GaitParams into a decision vector."""
-    return np.r_[p.stride_m, p.swing_speed_m_s, p.swing_height_m, p.duty].astype(float)
+    return np.asarray(np.r_[p.stride_m, p.swing_speed_m_s, p.swing_height_m, p.duty], dtype=float)
 
 
 def midrange(bounds: GaitBounds, pattern: Pattern) -> NDArray[np.float64]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from modgait.errors import UserError
+from modgait.core.errors import UserError
 
 
 @dataclass(frozen=True)

@@ -9,6 +9,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from modgait.objectives.support import project_along_gravity, signed_distance
+from modgait.objectives.table import OBJECTIVES, failed_value, sign
 from modgait.sim.trace import Trace, quat_to_mat
 from modgait.terrain.terrain import TerrainConfig
 
@@ -17,7 +18,7 @@ STABILITY_STRIDE = 4  # f_stability samples every 4th control step (60 Hz at 240
 
 
 class ObjectiveSettings(BaseModel):
-    """Constants of the objectives and failure criteria (DESIGN.md)."""
+    """Constants of the objectives and failure criteria (docs/design.md)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -72,21 +73,20 @@ class Metrics:
     engine_warnings: dict[str, int] = field(default_factory=dict)
 
     def objectives(self) -> list[float]:
-        """J = [-speed, -stability, load] (minimised)."""
-        return [-self.speed, -self.stability, self.load]
+        """J = [-speed, -stability, load] (minimised; signs from objectives/table.py)."""
+        return [sign(o) * float(getattr(self, o)) for o in OBJECTIVES]
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-friendly dict."""
         return asdict(self)
 
 
-FAILED_OBJECTIVES = {"speed": -1.0, "stability": -1.0, "load": 10.0}
 FAILED_VIOLATION = 1.0e3
 
 
 def failed_metrics(status: str, message: str, clamped: int = 0) -> Metrics:
     """Finite worst-case record for a simulation that failed (never NaN into the optimiser)."""
-    return Metrics(status, FAILED_OBJECTIVES["speed"], FAILED_OBJECTIVES["stability"], FAILED_OBJECTIVES["load"],
+    return Metrics(status, failed_value("speed"), failed_value("stability"), failed_value("load"),
                    FAILED_VIOLATION, float("nan"), float("nan"), True, False, 0.0, 0.0, 0.0, clamped,
                    cycle_violation=FAILED_VIOLATION, message=message)
 
@@ -112,7 +112,7 @@ def stability_series(tr: Trace) -> np.ndarray:
 
 def load_series(tr: Trace, weight_n: float) -> np.ndarray:
     """Sum over joints of |F_j(t)| / W over the window."""
-    return np.linalg.norm(tr.joint_force[tr.window()], axis=-1).sum(-1) / weight_n
+    return np.asarray(np.linalg.norm(tr.joint_force[tr.window()], axis=-1).sum(-1) / weight_n)
 
 
 def bending_moment(tr: Trace) -> np.ndarray:
@@ -120,7 +120,7 @@ def bending_moment(tr: Trace) -> np.ndarray:
     m = tr.joint_moment[tr.window()]
     m2 = np.einsum("tjk,tjk->tj", m, m)
     ma = np.einsum("tjk,jk->tj", m, tr.joint_axis)
-    return np.sqrt(np.maximum(m2 - ma * ma, 0.0))
+    return np.asarray(np.sqrt(np.maximum(m2 - ma * ma, 0.0)))
 
 
 def fell(tr: Trace, geo: Geometry, s: ObjectiveSettings) -> tuple[bool, str]:

@@ -20,7 +20,7 @@ def _segment_distance(p: NDArray[np.float64], a: NDArray[np.float64], b: NDArray
     ab = b - a
     denom = np.maximum((ab * ab).sum(-1), _EPS)
     s = np.clip(((p - a) * ab).sum(-1) / denom, 0.0, 1.0)
-    return np.linalg.norm(p - (a + s[..., None] * ab), axis=-1)
+    return np.asarray(np.linalg.norm(p - (a + s[..., None] * ab), axis=-1))
 
 
 def signed_distance(point: NDArray[np.float64], feet: NDArray[np.float64],
@@ -57,7 +57,7 @@ def signed_distance(point: NDArray[np.float64], feet: NDArray[np.float64],
     d_out = np.minimum(seg, pt)
     none = ~contact.any(-1)
     d_out = np.where(none, pt_all.min(-1), d_out)
-    return np.where(inside, d_in, -d_out)
+    return np.asarray(np.where(inside, d_in, -d_out))
 
 
 def inscribed_radius(points: NDArray[np.float64]) -> float:
@@ -75,4 +75,4 @@ def project_along_gravity(p: NDArray[np.float64], gravity: NDArray[np.float64]) 
     """Project 3-D points (..., 3) along gravity onto the ground plane z = 0; returns (..., 2)."""
     g = np.asarray(gravity, dtype=float)
     s = p[..., 2] / g[2]
-    return p[..., :2] - s[..., None] * g[:2]
+    return np.asarray(p[..., :2] - s[..., None] * g[:2])

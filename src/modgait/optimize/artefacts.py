@@ -2,22 +2,15 @@
 
 from __future__ import annotations
 
-import io
-from typing import TYPE_CHECKING
-
-import numpy as np
 import pandas as pd
+from rich.table import Table
 
-from modgait.store.atomic import atomic_write_bytes, atomic_write_text
+from modgait.core.atomic import atomic_write_bytes, atomic_write_text
+from modgait.objectives.table import TABLE
+from modgait.optimize.figure import figure_bytes, pareto_figure
+from modgait.optimize.summary import RunSummary, summarise
 from modgait.store.runstore import RunStore
 
-if TYPE_CHECKING:
-    from rich.table import Table
-
-    from modgait.optimize.run import RunSummary
-
-_LABEL = {"speed": "f_speed (normalised, max)", "stability": "f_stability (max)", "load": "f_load (x W, min)"}
-_BEST = {"speed": "max", "stability": "max", "load": "min"}
 CSV_DROP = ("metrics_json", "constraints_json")
 
 
@@ -27,11 +20,12 @@ def summary_rows(store: RunStore, s: RunSummary) -> list[tuple[str, str]]:
     total = max(1, s.n_evaluations)
     rows = [("Pareto set size", str(len(par)))]
     for o in s.objectives:
+        obj = TABLE[o]
         if len(par):
-            k = int(par[o].idxmax() if _BEST[o] == "max" else par[o].idxmin())
-            rows.append((f"best {_LABEL[o]}", f"{par.loc[k, o]:.4f} (eval {int(par.loc[k, 'eval_id'])})"))
+            k = int(par[o].idxmax() if obj.maximised else par[o].idxmin())
+            rows.append((f"best {obj.label}", f"{par.loc[k, o]:.4f} (eval {int(par.loc[k, 'eval_id'])})"))
         else:
-            rows.append((f"best {_LABEL[o]}", "-"))
+            rows.append((f"best {obj.label}", "-"))
     ref = ", ".join(f"{v:g}" for v in s.reference_point)
     rows.append(("hypervolume", f"{s.hypervolume:.4f} (reference point J = [{ref}])"))
     if len(s.hv_history) > 1:
@@ -60,15 +54,13 @@ def summary_markdown(store: RunStore, s: RunSummary) -> str:
     for r in gens.itertuples():
         lines.append(f"| {r.generation} | {r.n_evaluations} | {r.n_feasible} | {r.n_failed} | {r.hypervolume:.4f} | "
                      f"{r.hypervolume_population:.4f} | {r.pareto_size} | {r.wall_s:.2f} |")
-    lines += ["", "Objectives are normalised (DESIGN.md); the hypervolume is computed in J = [-speed, -stability, "
+    lines += ["", "Objectives are normalised (docs/design.md); the hypervolume is computed in J = [-speed, -stability, "
               "load] space over the run's Pareto set (see docs/optimize.md).", ""]
     return "\n".join(lines)
 
 
 def summary_table(store: RunStore, s: RunSummary) -> Table:
     """The summary as a rich table."""
-    from rich.table import Table
-
     t = Table(title=_title(store))
     t.add_column("run summary")
     t.add_column("value", justify="right")
@@ -79,37 +71,9 @@ def summary_table(store: RunStore, s: RunSummary) -> Table:
 
 def pareto_png(store: RunStore, objectives: tuple[str, ...]) -> bytes:
     """A PNG of the Pareto set over all feasible evaluations (3-D for three objectives, 2-D for two)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    allf = store.evaluations(feasible_only=True)
-    par = store.pareto()
-    fig = Figure(figsize=(7.0, 5.6), dpi=110)
-    FigureCanvasAgg(fig)
-    if len(objectives) == 3:
-        ax = fig.add_subplot(projection="3d")
-        a, b, c = objectives
-        ax.scatter(allf[a], allf[b], allf[c], s=5, c="0.75", alpha=0.5, label="feasible evaluations")
-        sc = ax.scatter(par[a], par[b], par[c], s=22, c=par["generation"], cmap="viridis", label="Pareto set",
-                        depthshade=False)
-        ax.set_zlabel(_LABEL[c])
-    else:
-        ax = fig.add_subplot()
-        a, b = objectives[:2]
-        ax.scatter(allf[a], allf[b], s=6, c="0.75", alpha=0.6, label="feasible evaluations")
-        order = np.argsort(par[a].to_numpy())
-        ax.plot(par[a].to_numpy()[order], par[b].to_numpy()[order], "-", c="0.4", lw=0.8)
-        sc = ax.scatter(par[a], par[b], s=22, c=par["generation"], cmap="viridis", label="Pareto set", zorder=3)
-        ax.grid(alpha=0.3)
-    ax.set_xlabel(_LABEL[a])
-    ax.set_ylabel(_LABEL[b])
-    if len(par):
-        fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.14 if len(objectives) == 3 else 0.03, label="generation found")
-    ax.legend(loc="upper left", fontsize=8)
-    ax.set_title(_title(store), fontsize=9)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    return buf.getvalue()
+    fig = pareto_figure(store.pareto(), objectives, feasible=store.evaluations(feasible_only=True),
+                        title=_title(store))
+    return figure_bytes(fig, "png")
 
 
 def pareto_frame(store: RunStore) -> pd.DataFrame:
@@ -123,3 +87,14 @@ def write_all(store: RunStore, s: RunSummary) -> None:
     atomic_write_text(d / "pareto.csv", pareto_frame(store).to_csv(index=False))
     atomic_write_bytes(d / "pareto.png", pareto_png(store, s.objectives))
     atomic_write_text(d / "summary.md", summary_markdown(store, s))
+
+
+def write_artefacts(store: RunStore) -> None:
+    """pareto.csv, pareto.png and summary.md in the run folder (each written atomically)."""
+    write_all(store, summarise(store))
+
+
+def ensure_artefacts(store: RunStore) -> None:
+    """Write the artefacts of a finished run if any is missing."""
+    if not all((store.run_dir / n).exists() for n in ("pareto.csv", "pareto.png", "summary.md")):
+        write_artefacts(store)

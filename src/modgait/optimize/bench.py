@@ -9,9 +9,9 @@ from typing import Any
 
 import numpy as np
 
-from modgait.evaluate import cached_evaluator
-from modgait.optimize.config import OptimizeConfig, default_problem
 from modgait.optimize.run import run_optimization
+from modgait.problem.evaluator import cached_evaluator
+from modgait.problem.optimize_config import OptimizeConfig, default_problem
 
 
 def bench_default_optimisation(workers: int = 0, engine: str = "mujoco") -> dict[str, Any]:

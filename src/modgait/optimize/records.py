@@ -10,11 +10,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from modgait.core.jsonsafe import dumps
 from modgait.objectives.metrics import FAILED_VIOLATION, Metrics, failed_metrics
-from modgait.optimize.config import OptimizeConfig
-from modgait.store.schema import METRIC_FIELDS, dumps
-
-_SIGN = {"speed": -1.0, "stability": -1.0, "load": 1.0}  # J = [-speed, -stability, load] (minimised)
+from modgait.objectives.table import minimised_values
+from modgait.problem.optimize_config import OptimizeConfig
+from modgait.store.schema import METRIC_FIELDS
 
 
 def evaluation_seed(run_seed: int, generation: int, index: int) -> int:
@@ -71,7 +71,7 @@ def make_record(cfg: OptimizeConfig, variables: Sequence[str], eval_id: int, gen
 
 def objective_matrix(records: Sequence[dict[str, Any]], objectives: Sequence[str]) -> NDArray[np.float64]:
     """J (n, n_obj) of records: -speed, -stability, load for the chosen objectives."""
-    return np.array([[_SIGN[o] * float(r[o]) for o in objectives] for r in records], dtype=float).reshape(
+    return np.array([minimised_values(r, objectives) for r in records], dtype=float).reshape(
         len(records), len(objectives))
 
 
@@ -79,11 +79,6 @@ def constraint_matrix(records: Sequence[dict[str, Any]]) -> NDArray[np.float64]:
     """G (n, n_constr) of records (constraints_json)."""
     rows = [json.loads(r["constraints_json"]) for r in records]
     return np.array(rows, dtype=float).reshape(len(records), len(rows[0]) if rows else 1)
-
-
-def natural_objectives(j: NDArray[np.float64], objectives: Sequence[str]) -> NDArray[np.float64]:
-    """Objective values in their natural orientation (speed, stability, load) from J."""
-    return j * np.array([_SIGN[o] for o in objectives])
 
 
 def decision_matrix(records: Sequence[dict[str, Any]], variables: Sequence[str]) -> NDArray[np.float64]:

@@ -9,54 +9,35 @@ import platform
 import socket
 import sys
 import time
-from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
-from modgait.errors import UserError
-from modgait.evaluate import Evaluator, cached_evaluator
+from modgait.core.errors import UserError
 from modgait.gait.params import variable_names
-from modgait.optimize.config import OptimizeConfig
-from modgait.optimize.problem import GaitProblem, hypervolume, nondominated, setup_algorithm
-from modgait.optimize.progress import GenerationProgress
-from modgait.optimize.records import constraint_matrix, decision_matrix, make_record, objective_matrix
+from modgait.optimize.algorithm import GaitProblem, setup_algorithm
+from modgait.optimize.artefacts import ensure_artefacts, write_artefacts
+from modgait.optimize.callbacks import (
+    CallbackCollection,
+    Commit,
+    Generation,
+    ParetoArchive,
+    ProgressBar,
+    ReplayCheck,
+    Timings,
+)
+from modgait.optimize.folder import plan_folder
+from modgait.optimize.records import constraint_matrix, make_record, objective_matrix
 from modgait.optimize.runners import Runner, make_runner
+from modgait.optimize.summary import RunSummary, summarise
+from modgait.problem.evaluator import Evaluator, cached_evaluator
+from modgait.problem.optimize_config import RUNTIME_FIELDS, OptimizeConfig
 from modgait.sim.base import get_backend
-from modgait.store.runstore import RunStore, RunWriter, run_file
+from modgait.store.runstore import RunStore, RunWriter
 
 log = logging.getLogger("modgait.optimize")
-
-
-@dataclass
-class RunSummary:
-    """What a run found: Pareto set (natural objective values), hypervolume, counts, and this session's timings."""
-
-    run_dir: Path
-    n_evaluations: int
-    pareto: list[list[float]]  # [speed, stability, load] (or the chosen objectives) per Pareto solution
-    hypervolume: float
-    pareto_ids: list[int]
-    objectives: tuple[str, ...] = ("speed", "stability", "load")
-    generations_done: int = 0
-    complete: bool = False
-    n_feasible: int = 0
-    status_counts: dict[str, int] = field(default_factory=dict)
-    hv_history: list[float] = field(default_factory=list)
-    reference_point: tuple[float, ...] = ()
-    reused: bool = False  # an identical, complete run was already in the folder: nothing was run
-    wall_s: float = 0.0  # this session: whole call
-    eval_s: float = 0.0  # this session: time inside the runner (simulation incl. planning and objectives)
-    n_simulated: int = 0  # this session: evaluations simulated (a resume replays the stored ones)
-    timings: dict[str, float] = field(default_factory=dict)
-
-    def to_json(self) -> dict[str, Any]:
-        """The `modgait optimize --json` object."""
-        return {"run": str(self.run_dir), "n_evaluations": self.n_evaluations, "pareto": self.pareto,
-                "hypervolume": self.hypervolume}
 
 
 def _version(dist: str) -> str | None:
@@ -104,21 +85,14 @@ def run_optimization(cfg: OptimizeConfig, out_dir: Path, progress: bool = True) 
     """
     t0 = time.perf_counter()
     out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise UserError(f"--out: {out_dir} is a file; give a folder for the run")
     ev = _evaluator(cfg)
-    if run_file(out_dir).exists():
+    state = plan_folder(cfg, out_dir)
+    if state == "running":
+        raise UserError(f"--out: {out_dir} holds an unfinished run of these settings; continue it with "
+                        f"`modgait resume {out_dir}`")
+    if state == "complete":
         with RunStore(out_dir) as st:
-            same = st.optimize_config().result_key() == cfg.result_key()
-            complete = st.is_complete()
-        if not same:
-            raise UserError(f"--out: {out_dir} already holds another run (different settings); choose another --out "
-                            f"or continue that run with `modgait resume {out_dir}`")
-        if not complete:
-            raise UserError(f"--out: {out_dir} holds an unfinished run of these settings; continue it with "
-                            f"`modgait resume {out_dir}`")
-        with RunStore(out_dir) as st:
-            _ensure_artefacts(st)
+            ensure_artefacts(st)
             summary = summarise(st)
         summary.reused = True
         return summary
@@ -140,31 +114,19 @@ def resume_run(run_dir: Path, progress: bool = True, overrides: dict[str, Any] |
     missing generations are evaluated. `overrides` may change only where evaluations run (runner, workers,
     scheduler, dask_local, task_timeout_s, retries, chunk, connect_timeout_s).
     """
-    from modgait.optimize.config import RUNTIME_FIELDS
-
     t0 = time.perf_counter()
     run_dir = Path(run_dir)
     store = RunWriter(run_dir)
     try:
         cfg = store.optimize_config()
         if overrides:
-            bad = sorted(set(overrides) - set(RUNTIME_FIELDS))
-            if bad:
-                raise UserError(f"resume: '{bad[0]}' decides the result and cannot change on resume; start a new run")
-            data = cfg.model_dump(mode="json")
-            data.update({k: v for k, v in overrides.items() if v is not None})
-            if overrides.get("scheduler") or overrides.get("dask_local"):
-                data["runner"] = overrides.get("runner") or "dask"
-                data["scheduler"], data["dask_local"] = overrides.get("scheduler"), overrides.get("dask_local")
-            elif overrides.get("runner") not in (None, "dask"):
-                data["scheduler"] = data["dask_local"] = None
-            cfg = OptimizeConfig.model_validate(data)
+            cfg = _with_runtime(cfg, overrides)
         stored_hash = store.meta().get("robot_sha256")
         if stored_hash is not None and _robot_hash(cfg) != stored_hash:
             raise UserError(f"robot: {cfg.problem.robot} changed since the run started; restore it or start a new run")
         ev = _evaluator(cfg)
         if store.is_complete():
-            _ensure_artefacts(store)
+            ensure_artefacts(store)
             return summarise(store)
         runner = make_runner(cfg)
         with runner:
@@ -178,119 +140,91 @@ def resume_run(run_dir: Path, progress: bool = True, overrides: dict[str, Any] |
         store.close()
 
 
+def _with_runtime(cfg: OptimizeConfig, overrides: dict[str, Any]) -> OptimizeConfig:
+    """cfg with where-evaluations-run settings changed (None = keep); any other setting is a UserError.
+
+    A new Dask address (scheduler or dask_local) replaces the stored address and runner, so OptimizeConfig's
+    validator applies its rule (an address without a runner means Dask); another runner than Dask drops the
+    stored address.
+    """
+    bad = sorted(set(overrides) - set(RUNTIME_FIELDS))
+    if bad:
+        raise UserError(f"resume: '{bad[0]}' decides the result and cannot change on resume; start a new run")
+    given = {k: v for k, v in overrides.items() if v is not None}
+    data = cfg.model_dump(mode="json")
+    if given.get("scheduler") or given.get("dask_local"):
+        for k in ("runner", "scheduler", "dask_local"):
+            data.pop(k)
+    elif given.get("runner", "dask") != "dask":
+        data.pop("scheduler")
+        data.pop("dask_local")
+    data.update(given)
+    return OptimizeConfig.model_validate(data)
+
+
+def _ask(algo: Any, generation: int, first_id: int, timings: Timings) -> Generation | None:
+    """The next generation NSGA-III asks for; None when it produced no new offspring."""
+    started = time.perf_counter()
+    with timings.measure("pymoo_s"):
+        pop = algo.ask()
+    if pop is None or len(pop) == 0:
+        return None
+    return Generation(generation, np.asarray(pop.get("X"), float), first_id, started, population=pop)
+
+
+def _simulate(cfg: OptimizeConfig, runner: Runner, variables: list[str], gen: Generation, bar: ProgressBar,
+              timings: Timings) -> list[dict[str, Any]]:
+    """Evaluate the generation's decision vectors with the runner: one stored record each."""
+    with timings.measure("eval_s") as lap:
+        outcomes = runner.evaluate(gen.xs, gen.index, bar.advance)
+    gen.eval_s = lap.seconds
+    timings.n_simulated += len(gen.xs)
+    return [make_record(cfg, variables, gen.first_id + i, gen.index, i, gen.xs[i], o.metrics, o.wall_s, o.attempts)
+            for i, o in enumerate(outcomes)]
+
+
+def _tell(cfg: OptimizeConfig, algo: Any, gen: Generation, timings: Timings) -> None:
+    """Tell NSGA-III the generation's objectives, constraints and eval_ids; keep its population's ids."""
+    gen.j = objective_matrix(gen.records, cfg.objectives)
+    with timings.measure("pymoo_s"):
+        gen.population.set("F", gen.j, "G", constraint_matrix(gen.records), "eval_id", np.array(gen.ids))
+        algo.tell(infills=gen.population)
+        gen.population_ids = [int(e) for e in algo.pop.get("eval_id")]
+
+
 def _drive(cfg: OptimizeConfig, store: RunWriter, runner: Runner, ev: Evaluator, progress: bool,
            t_start: float) -> RunSummary:
     """The ask/tell loop over generations 0..G: replay committed generations, evaluate and commit the rest."""
     variables = store.variables()
     algo = setup_algorithm(cfg, GaitProblem(cfg, ev.lower, ev.upper))
-    done = set(store.committed_generations())
-    ref = cfg.reference_point
-    arch_j: list[NDArray[np.float64]] = []
-    arch_ids: list[int] = []
-    next_id = 0
-    tm = {"eval_s": 0.0, "pymoo_s": 0.0, "store_s": 0.0, "hv_s": 0.0, "artefacts_s": 0.0}
-    n_sim = 0
-    last = -1
+    timings = Timings()
+    first_id, last = 0, -1
     try:
-        with GenerationProgress(progress, cfg.generations) as bar:
-            for gen in range(cfg.generations + 1):
-                tg = time.perf_counter()
-                t = time.perf_counter()
-                pop = algo.ask()
-                tm["pymoo_s"] += time.perf_counter() - t
-                if pop is None or len(pop) == 0:
-                    log.warning("NSGA-III produced no new offspring at generation %d; the run ends here", gen)
+        with ProgressBar(progress, cfg.generations) as bar:
+            callbacks = CallbackCollection(ReplayCheck(store, variables, timings),
+                                           ParetoArchive(len(cfg.objectives), cfg.reference_point, timings),
+                                           Commit(store, cfg.generations, timings), bar)
+            for generation in range(cfg.generations + 1):
+                gen = _ask(algo, generation, first_id, timings)
+                if gen is None:
+                    log.warning("NSGA-III produced no new offspring at generation %d; the run ends here", generation)
                     break
-                xs = np.asarray(pop.get("X"), float)
-                replay = gen in done
-                bar.start(gen, len(xs), replayed=replay)
-                if replay:
-                    t = time.perf_counter()
-                    records = store.records(gen)
-                    tm["store_s"] += time.perf_counter() - t
-                    if len(records) != len(xs) or not np.array_equal(decision_matrix(records, variables), xs):
-                        raise UserError(f"resume: replaying generation {gen} does not reproduce the stored decision "
-                                        "vectors (different pymoo/numpy version?); this run cannot be resumed here")
-                    eval_s = 0.0
-                else:
-                    t = time.perf_counter()
-                    outcomes = runner.evaluate(xs, gen, bar.advance)
-                    eval_s = time.perf_counter() - t
-                    tm["eval_s"] += eval_s
-                    n_sim += len(xs)
-                    records = [make_record(cfg, variables, next_id + i, gen, i, xs[i], o.metrics, o.wall_s,
-                                           o.attempts) for i, o in enumerate(outcomes)]
-                ids = [int(r["eval_id"]) for r in records]
-                next_id = ids[-1] + 1
-                j = objective_matrix(records, cfg.objectives)
-                t = time.perf_counter()
-                pop.set("F", j, "G", constraint_matrix(records), "eval_id", np.array(ids))
-                algo.tell(infills=pop)
-                pop_ids = [int(e) for e in algo.pop.get("eval_id")]
-                tm["pymoo_s"] += time.perf_counter() - t
-                t = time.perf_counter()
-                feas = [k for k, r in enumerate(records) if r["feasible"]]
-                arch_j.extend(j[feas])
-                arch_ids.extend(ids[k] for k in feas)
-                aj = np.array(arch_j).reshape(len(arch_j), len(cfg.objectives))
-                front = nondominated(aj)
-                pareto_ids = sorted(arch_ids[k] for k in front)
-                hv = hypervolume(aj[front], ref)
-                pj = np.asarray(algo.pop.get("F"), float)
-                pcv = np.asarray(algo.pop.get("CV"), float).reshape(-1)
-                pj = pj[pcv <= 0.0]
-                hv_pop = hypervolume(pj[nondominated(pj)], ref) if len(pj) else 0.0
-                tm["hv_s"] += time.perf_counter() - t
-                if not replay:
-                    stats = {"n_evaluations": len(records), "n_feasible": len(feas),
-                             "n_failed": sum(r["status"] != "ok" for r in records), "hypervolume": hv,
-                             "hypervolume_population": hv_pop, "eval_wall_s": eval_s,
-                             "wall_s": time.perf_counter() - tg}
-                    t = time.perf_counter()
-                    store.commit_generation(gen, records, pop_ids, pareto_ids, stats, gen == cfg.generations)
-                    tm["store_s"] += time.perf_counter() - t
-                bar.finish(len(records), len(feas) / max(1, len(records)), hv, replayed=replay)
-                last = gen
+                callbacks.start(gen)  # a committed generation is read back from the store (resume)
+                if not gen.replayed:
+                    gen.records = _simulate(cfg, runner, variables, gen, bar, timings)
+                _tell(cfg, algo, gen, timings)
+                callbacks.notify(gen, algo)  # archive and hypervolumes, commit, progress
+                first_id, last = gen.next_id, generation
     except KeyboardInterrupt:
         log.warning("interrupted after generation %d; continue with `modgait resume %s`", last, store.run_dir)
         raise
     if not store.is_complete():
         store.mark_complete()
-    t = time.perf_counter()
-    write_artefacts(store)
-    tm["artefacts_s"] = time.perf_counter() - t
+    with timings.measure("artefacts_s"):
+        write_artefacts(store)
     summary = summarise(store)
     summary.wall_s = time.perf_counter() - t_start
-    summary.eval_s = tm["eval_s"]
-    summary.n_simulated = n_sim
-    summary.timings = tm
+    summary.eval_s = timings.seconds["eval_s"]
+    summary.n_simulated = timings.n_simulated
+    summary.timings = timings.seconds
     return summary
-
-
-def summarise(store: RunStore) -> RunSummary:
-    """The RunSummary of a stored run."""
-    cfg = store.optimize_config()
-    par = store.pareto()
-    gens = store.generations()
-    counts = store.conn.execute("SELECT status, COUNT(*) FROM evaluations GROUP BY status ORDER BY status").fetchall()
-    n_feas = store.conn.execute("SELECT COUNT(*) FROM evaluations WHERE feasible = 1").fetchone()[0]
-    return RunSummary(
-        run_dir=store.run_dir, n_evaluations=store.n_evaluations(),
-        pareto=[[float(v) for v in row] for row in par[list(cfg.objectives)].to_numpy()],
-        hypervolume=float(gens["hypervolume"].iloc[-1]) if len(gens) else 0.0,
-        pareto_ids=[int(e) for e in par["eval_id"]], objectives=tuple(cfg.objectives),
-        generations_done=len(gens), complete=store.is_complete(), n_feasible=int(n_feas),
-        status_counts={str(s): int(n) for s, n in counts}, hv_history=[float(v) for v in gens["hypervolume"]],
-        reference_point=tuple(cfg.reference_point))
-
-
-def write_artefacts(store: RunStore) -> None:
-    """pareto.csv, pareto.png and summary.md in the run folder (each written atomically)."""
-    from modgait.optimize.artefacts import write_all
-
-    write_all(store, summarise(store))
-
-
-def _ensure_artefacts(store: RunStore) -> None:
-    if not all((store.run_dir / n).exists() for n in ("pareto.csv", "pareto.png", "summary.md")):
-        write_artefacts(store)

@@ -24,12 +24,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from modgait.config import ProblemConfig
-from modgait.errors import UserError
-from modgait.evaluate import cached_evaluator
+from modgait.core.errors import UserError
 from modgait.objectives.metrics import Metrics, failed_metrics
-from modgait.optimize.config import OptimizeConfig
 from modgait.optimize.records import guard_metrics
+from modgait.problem.config import ProblemConfig
+from modgait.problem.evaluator import cached_evaluator
+from modgait.problem.optimize_config import OptimizeConfig
 from modgait.sim.base import backend_registry, register_backend
 
 log = logging.getLogger("modgait.optimize")
@@ -201,6 +201,7 @@ class DaskRunner(Runner):
     name = "dask"
 
     def __init__(self, problem: ProblemConfig, cfg: OptimizeConfig) -> None:
+        # deferred: dask and distributed are slow to import and only needed for --runner dask
         import dask
         from distributed import Client, LocalCluster
 
@@ -215,9 +216,11 @@ class DaskRunner(Runner):
         self._restarted: set[str] = set()  # addresses of workers the runner restarted
         self._restarts: list[threading.Thread] = []
         self.cluster: Any = None
+        self.client: Any  # distributed is untyped
         if cfg.scheduler:
             try:
-                self.client = Client(cfg.scheduler, timeout=cfg.connect_timeout_s, set_as_default=False)
+                self.client = Client(cfg.scheduler, timeout=cfg.connect_timeout_s,  # type: ignore[no-untyped-call]
+                                     set_as_default=False)
             except Exception as exc:  # noqa: BLE001 - any connect failure is the user's address
                 raise UserError(f"--scheduler: cannot connect to {cfg.scheduler} within {cfg.connect_timeout_s:g} s "
                                 f"({type(exc).__name__}); check the address and that the scheduler runs, "
@@ -227,18 +230,18 @@ class DaskRunner(Runner):
             # This scheduler reports a lost worker at once (KilledWorker): the runner's retries handle it.
             with dask.config.set({"distributed.scheduler.allowed-failures": 0}), warnings.catch_warnings():
                 warnings.filterwarnings("ignore", message="Port .* is already in use")
-                self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                            dashboard_address=None, silence_logs=logging.CRITICAL)
-            self.client = Client(self.cluster, set_as_default=False)
+                self.cluster = LocalCluster(n_workers=n, threads_per_worker=1,  # type: ignore[no-untyped-call]
+                                            processes=True, dashboard_address=None, silence_logs=logging.CRITICAL)
+            self.client = Client(self.cluster, set_as_default=False)  # type: ignore[no-untyped-call]
 
     @property
     def n_threads(self) -> int:
         """Worker threads of the cluster (waits for the first worker to join)."""
-        n = sum(self.client.nthreads().values())
+        n = int(sum(self.client.nthreads().values()))
         if n == 0:
             log.warning("waiting for Dask workers to join the scheduler")
             self.client.wait_for_workers(1)
-            n = sum(self.client.nthreads().values())
+            n = int(sum(self.client.nthreads().values()))
         return max(1, n)
 
     def close(self) -> None:
@@ -253,6 +256,7 @@ class DaskRunner(Runner):
 
     def evaluate(self, xs: NDArray[np.float64], generation: int, on_done: OnDone = None) -> list[Outcome]:
         """Submit the batch in chunks, gather with as_completed, retry failed chunks as single evaluations."""
+        # deferred: distributed is slow to import (see __init__)
         from distributed import as_completed
 
         xs = np.atleast_2d(np.asarray(xs, float))
@@ -261,7 +265,7 @@ class DaskRunner(Runner):
         size = self.chunk or max(1, math.ceil(len(xs) / (4 * threads)))
         queue = deque(_Task(tuple(range(s, min(s + size, len(xs)))), 1) for s in range(0, len(xs), size))
         inflight: dict[str, list[Any]] = {}  # key -> [future, task, start time or None until it runs]
-        ac = as_completed(loop=self.client.loop)
+        ac: Any = as_completed(loop=self.client.loop)  # type: ignore[no-untyped-call]
         watched = 0.0
         while queue or inflight:
             while queue and len(inflight) < threads:

@@ -1,1 +1,3 @@
-"""Robot description: module catalogue, robot configs, assembly into an engine-neutral multibody."""
+"""Module catalogue and robot configs assembled into an engine-neutral MultiBody."""
+
+__all__ = ["assembly", "catalogue", "config", "multibody"]

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from modgait.errors import UserError
+from modgait.core.errors import UserError
 from modgait.robot.catalogue import (
     BodyModule,
     Catalogue,
@@ -127,7 +127,7 @@ def assemble(cfg: RobotConfig, catalogue: Catalogue | None = None) -> MultiBody:
                     parent, pos, yaw = current, (cursor, 0.0, 0.0), 0.0
                 motor_axis = "z" if mod.type == "twister" else "y"
                 bb.add(Geom(f"{jname}_motor", "cylinder", (mod.radius_m, mod.length_m / 2), (0.0, 0.0, 0.0),
-                            axis=tuple(_AXES[motor_axis]), rgba=(0.85, 0.45, 0.1, 1)),  # type: ignore[arg-type]
+                            axis=tuple(_AXES[motor_axis]), rgba=(0.85, 0.45, 0.1, 1)),
                        mod.mass_kg, motor_axis, mod.inertia_kgm2)
                 builders.append((bb, parent, pos, yaw, joint))
                 current = len(builders) - 1

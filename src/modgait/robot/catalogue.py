@@ -10,8 +10,8 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from modgait.errors import UserError
-from modgait.validation import format_validation_error
+from modgait.core.errors import UserError
+from modgait.core.validation import format_validation_error
 
 
 class _Strict(BaseModel):

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import tomllib
 from importlib import resources
 from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from modgait.errors import UserError
-from modgait.validation import format_validation_error, read_toml
+from modgait.core.errors import UserError
+from modgait.core.validation import format_validation_error, read_toml
 
 PRESETS = ("quadruped", "hexapod")
 
@@ -58,7 +59,6 @@ def load_robot_config(spec: str) -> tuple[RobotConfig, Path | None]:
     """Load a preset by name (`quadruped`, `hexapod`) or a robot TOML file; returns config and its path."""
     if spec in PRESETS:
         text = resources.files("modgait.robot").joinpath(f"presets/{spec}.toml").read_text()
-        import tomllib
 
         return parse_robot(tomllib.loads(text), f"preset {spec}"), None
     path = Path(spec)

@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
-from modgait.errors import UserError
+from modgait.core.errors import UserError
 from modgait.robot.multibody import MultiBody
 from modgait.sim.trace import Trace
 from modgait.terrain.terrain import TerrainConfig
@@ -44,10 +44,12 @@ class Backend(ABC):
 
     name: str = ""
 
-    def __init__(self, robot: MultiBody, terrain: TerrainConfig, settings: SimSettings) -> None:
+    def __init__(self, robot: MultiBody, terrain: TerrainConfig, settings: SimSettings,
+                 q_stand: NDArray[np.float64]) -> None:
         self.robot = robot
         self.terrain = terrain
         self.settings = settings
+        self.q_stand = np.asarray(q_stand, dtype=float)  # initial joint positions and the first target
 
     @abstractmethod
     def simulate(self, targets: Sequence[NDArray[np.float64]], walk_start: Sequence[int],

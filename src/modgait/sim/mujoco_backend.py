@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import time
 from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -12,7 +13,6 @@ import numpy as np
 from mujoco import rollout
 from numpy.typing import NDArray
 
-from modgait.gait.ik import standing_pose
 from modgait.robot.multibody import MultiBody
 from modgait.sim.base import Backend, Consumer, SimSettings
 from modgait.sim.mjcf import to_mjcf
@@ -28,8 +28,9 @@ class MujocoBackend(Backend):
 
     name = "mujoco"
 
-    def __init__(self, robot: MultiBody, terrain: TerrainConfig, settings: SimSettings) -> None:
-        super().__init__(robot, terrain, settings)
+    def __init__(self, robot: MultiBody, terrain: TerrainConfig, settings: SimSettings,
+                 q_stand: NDArray[np.float64]) -> None:
+        super().__init__(robot, terrain, settings, q_stand)
         self.xml = to_mjcf(robot, terrain, settings.dt, settings.substeps)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         m = self.model
@@ -41,7 +42,6 @@ class MujocoBackend(Backend):
         self._off_qpos = size(m, mujoco.mjtState.mjSTATE_TIME)
         self._off_qvel = self._off_qpos + size(m, mujoco.mjtState.mjSTATE_QPOS)
         self.kp, self.kd = robot.gains()
-        self.q_stand = standing_pose(robot)
         self.initial_state = self._initial_state()
         self._axes = np.array([j.axis for j in robot.joints], dtype=float)
         self._gravity = np.asarray(m.opt.gravity, dtype=float).copy()
@@ -193,7 +193,6 @@ class MujocoBackend(Backend):
 
         with_sensors=False strips the sensors from the model too (the engine's cost of computing them).
         """
-        import re
 
         bare = self.model if with_sensors else mujoco.MjModel.from_xml_string(
             re.sub(r"<sensor>.*</sensor>", "", self.xml, flags=re.S))

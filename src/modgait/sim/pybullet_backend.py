@@ -14,8 +14,10 @@ with its own DIRECT client created inside it; the pool is kept for the next call
 from __future__ import annotations
 
 import atexit
+import ctypes
 import multiprocessing as mp
 import os
+import sys
 import tempfile
 import threading
 import time
@@ -31,7 +33,6 @@ import pybullet as pb
 from numpy.typing import NDArray
 from pybullet_utils.bullet_client import BulletClient
 
-from modgait.gait.ik import standing_pose
 from modgait.robot.multibody import MultiBody
 from modgait.sim.base import Backend, Consumer, SimSettings
 from modgait.sim.mjcf import foot_friction, front_foot_x
@@ -114,7 +115,7 @@ class Kinematics:
         """Whole-robot centre of mass (T, 3) from the body poses."""
         local = np.array([b.com for b in self.robot.bodies], dtype=float)
         c = pos + _qrot(quat, np.broadcast_to(local, pos.shape))
-        return np.einsum("tbk,b->tk", c, self.mass) / self.mass.sum()
+        return np.asarray(np.einsum("tbk,b->tk", c, self.mass) / self.mass.sum(), dtype=float)
 
     def feet(self, pos: F64, quat: F64) -> F64:
         """Foot centres (T, n_legs, 3)."""
@@ -134,9 +135,6 @@ def _disconnect_all() -> None:
 
 def _connect() -> BulletClient:
     """A DIRECT client; the engine's C-level "argv[0]=" banner is kept off stdout (it would corrupt --json)."""
-    import ctypes
-    import sys
-
     sys.stdout.flush()
     libc = ctypes.CDLL(None)
     saved = os.dup(1)
@@ -155,7 +153,8 @@ def _connect() -> BulletClient:
 class PybulletSim:
     """One DIRECT PyBullet client with the robot's URDF on disk; simulates one target array at a time."""
 
-    def __init__(self, robot: MultiBody, terrain: TerrainConfig, settings: SimSettings) -> None:
+    def __init__(self, robot: MultiBody, terrain: TerrainConfig, settings: SimSettings,
+                 q_stand: NDArray[np.float64]) -> None:
         self.robot, self.terrain, self.settings = robot, terrain, settings
         self.pid = os.getpid()
         self.client = _connect()
@@ -168,7 +167,7 @@ class PybulletSim:
         self.kin = Kinematics(robot)
         self.kp, self.kd = robot.gains()
         self.limit = robot.torque_limits()
-        self.q_stand = standing_pose(robot)
+        self.q_stand = np.asarray(q_stand, dtype=float)
         self.gravity = np.asarray(terrain.gravity(), dtype=float)
         self.mu = foot_friction(robot, terrain)
         self.axes = np.array([j.axis for j in robot.joints], dtype=float)
@@ -393,10 +392,11 @@ class PybulletSim:
 _SIM: PybulletSim | None = None
 
 
-def _init_worker(robot: MultiBody, terrain: TerrainConfig, settings: SimSettings) -> None:
+def _init_worker(robot: MultiBody, terrain: TerrainConfig, settings: SimSettings,
+                 q_stand: NDArray[np.float64]) -> None:
     """Process-pool initializer: this worker's own client and robot, created inside the worker."""
     global _SIM
-    _SIM = PybulletSim(robot, terrain, settings)
+    _SIM = PybulletSim(robot, terrain, settings, q_stand)
 
 
 def _work_run(i: int, target: F64, walk_start: int) -> tuple[int, Trace]:
@@ -434,15 +434,16 @@ class PybulletBackend(Backend):
 
     name = "pybullet"
 
-    def __init__(self, robot: MultiBody, terrain: TerrainConfig, settings: SimSettings) -> None:
-        super().__init__(robot, terrain, settings)
+    def __init__(self, robot: MultiBody, terrain: TerrainConfig, settings: SimSettings,
+                 q_stand: NDArray[np.float64]) -> None:
+        super().__init__(robot, terrain, settings, q_stand)
         self.urdf = to_urdf(robot)
         self._idle: list[PybulletSim] = []
         self._lock = threading.Lock()
         self._pool: ProcessPoolExecutor | None = None
         self._pool_size = 0
         self._pool_pid = 0
-        self._finalizer: weakref.finalize | None = None
+        self._finalizer: weakref.finalize[..., PybulletBackend] | None = None
 
     def export_model(self) -> str:
         """The generated URDF (robot only; the terrain is a plane / box created at load time)."""
@@ -472,7 +473,7 @@ class PybulletBackend(Backend):
             self._idle = [s for s in self._idle if s.pid == pid]
             sim = self._idle.pop() if self._idle else None
         if sim is None:
-            sim = PybulletSim(self.robot, self.terrain, self.settings)
+            sim = PybulletSim(self.robot, self.terrain, self.settings, self.q_stand)
         yield sim
         with self._lock:
             self._idle.append(sim)
@@ -483,7 +484,7 @@ class PybulletBackend(Backend):
         self.close()
         ctx = mp.get_context(_start_method())
         self._pool = ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx, initializer=_init_worker,
-                                         initargs=(self.robot, self.terrain, self.settings))
+                                         initargs=(self.robot, self.terrain, self.settings, self.q_stand))
         self._pool_size, self._pool_pid = n_workers, os.getpid()
         self._finalizer = weakref.finalize(self, _shutdown, self._pool, self._pool_pid)
         return self._pool

@@ -15,6 +15,7 @@ from __future__ import annotations
 import copy
 import math
 import os
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,8 +23,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
+from tqdm import tqdm
 
-from modgait.errors import UserError
+from modgait.core.errors import UserError
 from modgait.sim.mujoco_backend import MujocoBackend
 from modgait.sim.trace import Trace
 
@@ -133,7 +135,7 @@ def _smooth(x: NDArray[np.float64], width: int) -> NDArray[np.float64]:
     pad = width // 2
     xp = np.concatenate([np.repeat(x[:1], pad, 0), x, np.repeat(x[-1:], pad, 0)])
     c = np.cumsum(np.concatenate([np.zeros((1,) + x.shape[1:]), xp]), axis=0)
-    return (c[width:] - c[:-width])[: x.shape[0]] / width
+    return np.asarray((c[width:] - c[:-width])[: x.shape[0]] / width, dtype=float)
 
 
 def camera_basis(gravity: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
@@ -154,17 +156,17 @@ class _Overlay:
     """Text overlay (time, speed, load) drawn with Pillow's bundled font onto RGB frames."""
 
     def __init__(self, width: int, height: int) -> None:
-        from PIL import ImageFont
+        from PIL import ImageFont  # deferred: Pillow is only needed when a video is drawn
 
         self.size = max(9, int(round(height / 22)))
         try:
             self.font = ImageFont.load_default(size=self.size)
         except TypeError:  # Pillow < 10.1: fixed bitmap font
-            self.font = ImageFont.load_default()  # type: ignore[assignment]
+            self.font = ImageFont.load_default()
         self.width = width
 
     def draw(self, frame: NDArray[np.uint8], t: float, v: float, load: float) -> NDArray[np.uint8]:
-        from PIL import Image, ImageDraw
+        from PIL import Image, ImageDraw  # deferred: Pillow is only needed when a video is drawn
 
         img = Image.fromarray(frame)
         dr = ImageDraw.Draw(img, "RGBA")
@@ -189,7 +191,7 @@ class _Writer:
         self.count = 0
         self._mp4 = None
         if fmt == "mp4":
-            import imageio.v2 as iio
+            import imageio.v2 as iio  # deferred: imageio/ffmpeg load only for mp4 output
 
             self._mp4 = iio.get_writer(str(path), format="FFMPEG", mode="I", fps=fps, codec="libx264",
                                        pixelformat="yuv420p", macro_block_size=1, ffmpeg_log_level="error")
@@ -199,7 +201,7 @@ class _Writer:
         if self._mp4 is not None:
             self._mp4.append_data(frame)
         else:
-            from PIL import Image
+            from PIL import Image  # deferred: Pillow is only needed when a video is drawn
 
             self.frames.append(Image.fromarray(frame).convert("P", palette=Image.Palette.ADAPTIVE, colors=255))
 
@@ -216,8 +218,6 @@ class _Writer:
 
 def make_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
     """An offscreen renderer, or a UserError explaining how to get headless OpenGL."""
-    import warnings
-
     try:
         with warnings.catch_warnings():  # glfw warns before failing without a display; the error says it all
             warnings.simplefilter("ignore")
@@ -296,7 +296,6 @@ def render_video(backend: MujocoBackend, q_target: NDArray[np.float64], walk_sta
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.stem}.{os.getpid()}.tmp{out.suffix}")
     writer = _Writer(tmp, fmt, settings.fps)
-    from tqdm import tqdm
 
     bar = tqdm(total=n_frames, desc="render", unit="frame", disable=None, leave=False)  # shown on a terminal only
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -52,7 +53,7 @@ class Trace:
 
     def joint_force_world(self) -> F64:
         """Joint reaction forces rotated into the world frame, (T, n_joints, 3)."""
-        return np.einsum("tjab,tjb->tja", quat_to_mat(self.joint_quat), self.joint_force)
+        return np.asarray(np.einsum("tjab,tjb->tja", quat_to_mat(self.joint_quat), self.joint_force), dtype=float)
 
 
 def quat_to_mat(q: F64) -> F64:
@@ -73,8 +74,6 @@ def quat_to_mat(q: F64) -> F64:
 
 def copy_trace(tr: Trace) -> Trace:
     """A Trace whose arrays own their memory (detached from any engine buffer)."""
-    import dataclasses
-
     fields = {f.name: getattr(tr, f.name) for f in dataclasses.fields(tr)}
     return Trace(**{k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in fields.items()})  # type: ignore[arg-type]
 

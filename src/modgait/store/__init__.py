@@ -1,1 +1,3 @@
-"""modgait.store package."""
+"""The SQLite run store: plain data in, DataFrames out."""
+
+__all__ = ["export", "runstore", "schema"]

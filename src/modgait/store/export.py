@@ -5,10 +5,10 @@ from __future__ import annotations
 import io
 from pathlib import Path
 
-from modgait.errors import UserError
-from modgait.store.atomic import atomic_write_bytes, atomic_write_text
+from modgait.core.atomic import atomic_write_bytes, atomic_write_text
+from modgait.core.errors import UserError
+from modgait.core.jsonsafe import dumps
 from modgait.store.runstore import RunStore
-from modgait.store.schema import dumps
 
 FORMATS = ("parquet", "csv")
 
@@ -28,7 +28,7 @@ def export_run(run: Path, fmt: str = "parquet", out: Path | None = None) -> Path
         if fmt == "csv":
             atomic_write_text(target, df.to_csv(index=False))
             return target
-        import pyarrow as pa
+        import pyarrow as pa  # deferred: pyarrow loads only for Parquet output
         import pyarrow.parquet as pq
 
         table = pa.Table.from_pandas(df, preserve_index=False)

@@ -10,28 +10,26 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from modgait.config import ProblemConfig
-from modgait.errors import UserError
+from modgait.core.errors import UserError
+from modgait.core.jsonsafe import dumps, json_safe
+from modgait.gait.params import variable_names
+from modgait.problem.config import ProblemConfig
+from modgait.problem.optimize_config import OptimizeConfig
 from modgait.store.schema import (
     BOOL_COLUMNS,
     EVAL_COLUMNS,
     RUN_FILE,
     SCHEMA_VERSION,
     create_schema,
-    dumps,
-    finite_or_none,
     quote,
     sql_name,
 )
-
-if TYPE_CHECKING:
-    from modgait.optimize.config import OptimizeConfig
 
 
 @dataclass
@@ -47,8 +45,6 @@ class Solution:
 
     def params(self, names: Sequence[str] | None = None) -> dict[str, float]:
         """The decision vector by variable name (L1..Ln, V1..Vn, H, beta)."""
-        from modgait.gait.params import variable_names
-
         names = list(names) if names is not None else variable_names((self.x.size - 2) // 2)
         return dict(zip(names, [float(v) for v in self.x], strict=True))
 
@@ -109,8 +105,6 @@ class RunStore:
 
     def optimize_config(self) -> OptimizeConfig:
         """The run's full OptimizeConfig (problem, objectives, NSGA-III settings, runner)."""
-        from modgait.optimize.config import OptimizeConfig
-
         return OptimizeConfig.model_validate(self._get("optimize"))
 
     def meta(self) -> dict[str, Any]:
@@ -136,6 +130,15 @@ class RunStore:
     def n_evaluations(self) -> int:
         """Number of stored evaluations."""
         return int(self.conn.execute("SELECT COUNT(*) FROM evaluations").fetchone()[0])
+
+    def n_feasible(self) -> int:
+        """Number of feasible evaluations."""
+        return int(self.conn.execute("SELECT COUNT(*) FROM evaluations WHERE feasible = 1").fetchone()[0])
+
+    def status_counts(self) -> dict[str, int]:
+        """Evaluations per status ('ok', 'error', 'timeout', ...), ordered by status."""
+        rows = self.conn.execute("SELECT status, COUNT(*) FROM evaluations GROUP BY status ORDER BY status")
+        return {str(s): int(n) for s, n in rows}
 
     def _frame(self, where: str = "", args: Iterable[Any] = (), order: str = "e.eval_id",
                join: str = "") -> pd.DataFrame:
@@ -252,7 +255,7 @@ class RunWriter(RunStore):
         cols = [c for c, _ in EVAL_COLUMNS] + self.variables()
         sql = (f"INSERT INTO evaluations ({', '.join(quote(sql_name(c)) for c in cols)}) "
                f"VALUES ({', '.join('?' * len(cols))})")
-        rows = [tuple(finite_or_none(r[c]) for c in cols) for r in records]
+        rows = [tuple(json_safe(r[c]) for c in cols) for r in records]
         now = datetime.now(UTC).isoformat(timespec="seconds")
         try:
             self.conn.execute("BEGIN IMMEDIATE")

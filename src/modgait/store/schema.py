@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import json
-import math
 import sqlite3
 from collections.abc import Sequence
-from typing import Any
 
 SCHEMA_VERSION = 1
 RUN_FILE = "run.sqlite"
@@ -72,24 +69,3 @@ def create_schema(conn: sqlite3.Connection, variables: Sequence[str]) -> None:
             PRIMARY KEY (generation, rank));
         CREATE TABLE pareto (eval_id INTEGER PRIMARY KEY);
     """)
-
-
-def finite_or_none(v: Any) -> Any:
-    """NaN/inf floats become None (SQL NULL, JSON null); everything else is unchanged."""
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
-
-
-def clean_json(obj: Any) -> Any:
-    """A copy of obj with non-finite floats replaced by None (strict JSON)."""
-    if isinstance(obj, dict):
-        return {k: clean_json(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [clean_json(v) for v in obj]
-    return finite_or_none(obj)
-
-
-def dumps(obj: Any) -> str:
-    """Strict, compact JSON of obj (non-finite floats as null)."""
-    return json.dumps(clean_json(obj), separators=(",", ":"), allow_nan=False)

@@ -1,1 +1,3 @@
-"""modgait.terrain package."""
+"""Terrains: flat ground, slope (tilted gravity), step."""
+
+__all__ = ["terrain"]

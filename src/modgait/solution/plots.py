@@ -1,5 +1,7 @@
 """Gait figures (matplotlib, no pyplot state): gait diagram, total / per-leg joint load, joint torques.
 
+``plot_solution`` simulates one gait (``modgait plot-gait``) and draws it with ``plot_gait``.
+
 The gait diagram has one row per leg (leg 1 at the top): the upper bar is the planned stance (the
 generator's swing mask), the lower bar the feet's engine contacts. Below it, sharing the time axis: the
 total joint load sum_j |F_j| / W (mean = f_load dashed) with per-leg sums, and the demanded PD torque of
@@ -13,10 +15,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Patch
 from numpy.typing import NDArray
 
-from modgait.errors import UserError
+from modgait.core.errors import UserError
+from modgait.problem.evaluator import cached_evaluator
 from modgait.sim.trace import Trace
+from modgait.solution.source import SolutionSource, summary_metrics
 
 PLAN_COLOR = "#1f4e9c"  # planned stance
 CONTACT_COLOR = "#3a3a3a"  # measured foot contact
@@ -79,10 +86,6 @@ def plot_gait(trace: Trace, planned_swing: NDArray[np.bool_], leg_names: list[st
     is drawn over [t_k, t_k + dt) with t_k = (walk_start + k) * dt. `joint_leg` (1-based) and `joint_role`
     (yaw / hip / knee) describe the trace's joint columns.
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-    from matplotlib.patches import Patch
-
     fmt = figure_format(out)
     w = trace.window()
     dt = trace.dt
@@ -153,3 +156,22 @@ def plot_gait(trace: Trace, planned_swing: NDArray[np.bool_], leg_names: list[st
     tmp.replace(out)
     return GaitDiagram(out, labels, (t0, t1), [float(v) for v in plan_stance.mean(0)],
                        [float(v) for v in contact.mean(0)], width_px, height_px, x_px, plan_rows, contact_rows)
+
+
+def plot_solution(src: SolutionSource, out: Path, series: bool = True, dpi: int = 100) -> dict[str, Any]:
+    """Simulate the gait (its evaluation) and draw its gait diagram and load / torque series to `out`."""
+    figure_format(out)
+    ev = cached_evaluator(src.cfg)
+    e = ev.evaluate(src.x[None], keep_traces=True)[0]
+    if e.trace is None or e.plan is None or e.metrics.status != "ok":
+        raise UserError(f"plot-gait: the simulation of {src.label} failed ({e.metrics.status}: "
+                        f"{e.metrics.message}); nothing to plot")
+    rob = ev.robot
+    title = f"{src.label}: T = {e.plan.timing.period_s:.2f} s, beta = {src.x[-1]:.3f}"
+    diag = plot_gait(e.trace, e.plan.swing, [leg.name for leg in rob.legs], [j.leg for j in rob.joints],
+                     [j.role for j in rob.joints], ev.geometry.weight_n, src.cfg.objectives.torque_max_nm, Path(out),
+                     title=title, dpi=dpi, series=series)
+    out_d = diag.to_dict()
+    out_d["planned_swing_frac"] = [float(v) for v in e.plan.timing.swing_frac]
+    out_d["metrics"] = summary_metrics(e.metrics.to_dict())
+    return out_d

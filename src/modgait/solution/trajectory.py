@@ -3,7 +3,7 @@
 Export samples the gait generator's continuous-time targets q*(t) (standing, smoothstep ramp into the gait,
 then the walking cycles) at ``t_k = k / rate`` from 0 to the first sample at or after the end of the last
 cycle: at the control rate these are the evaluated targets, sample for sample. The file (``modgait-trajectory/1``, see
-``modgait.deploy.trajectory``) starts at t = 0 in the standing pose; ``extra.walk_start_s`` is where the
+``modgait.core.trajectory_file``) starts at t = 0 in the standing pose; ``extra.walk_start_s`` is where the
 cyclic part starts (a controller may loop ``[walk_start_s, walk_start_s + period_s)``).
 
 Replay rebuilds the problem from ``extra.problem``, resamples the file to the control rate (cubic spline per
@@ -16,65 +16,30 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import ValidationError
 
-from modgait.deploy.trajectory import Limits, Trajectory
-from modgait.errors import UserError
-from modgait.gait.generator import Schedule, foot_offsets, timing
-from modgait.gait.ik import robot_ik, standing_pose
-from modgait.gait.params import GaitParams, decode, variable_names
-from modgait.gait.patterns import Pattern
+from modgait import __version__
+from modgait.core.errors import UserError
+from modgait.core.jsonsafe import json_safe
+from modgait.core.trajectory_file import Limits, Trajectory, load_trajectory, save_trajectory
+from modgait.core.validation import format_validation_error
+from modgait.gait.generator import timing
+from modgait.gait.params import decode, variable_names
+from modgait.gait.timeline import Timeline, targets_at
+from modgait.problem.config import ProblemConfig
+from modgait.problem.evaluator import Evaluator, cached_evaluator
 from modgait.robot.multibody import MultiBody
-
-if TYPE_CHECKING:
-    from modgait.config import ProblemConfig
-    from modgait.evaluate import Evaluator
+from modgait.solution.source import SolutionSource, solution_metrics
 
 OBJECTIVE_KEYS = ("speed", "stability", "load")
 REPLAY_RTOL = 0.02  # replayed objectives within 2 % ...
 REPLAY_FLOOR = 0.05  # ... of max(|recorded|, 0.05): objectives are normalised, so 0.05 * 2 % = 0.001 absolute
 MAX_SAMPLES = 2_000_000
-
-
-@dataclass(frozen=True)
-class Timeline:
-    """Where the phases of an evaluation lie in time (s), on the control grid of the evaluation."""
-
-    settle_s: float  # standing pose until here
-    walk_start_s: float  # ramp from settle_s to here, then the gait (its phase 0 at walk_start_s)
-    eval_walk_s: float  # walking window over which the objectives were computed
-
-    @classmethod
-    def of(cls, sched: Schedule) -> Timeline:
-        """The timeline of an evaluation schedule (rounded to its control steps, as plan_joints does)."""
-        n_settle = int(round(sched.settle_s / sched.dt))
-        return cls(n_settle * sched.dt, sched.walk_start * sched.dt, (sched.n_steps - sched.walk_start) * sched.dt)
-
-
-def targets_at(robot: MultiBody, pattern: Pattern, p: GaitParams, t: NDArray[np.float64],
-               tl: Timeline) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-    """Joint targets (len(t), n_joints) at arbitrary times and the clamp mask (len(t), n_legs).
-
-    The continuous-time form of ``generator.plan_joints``: standing pose before ``settle_s``, a smoothstep
-    blend from the standing feet into the gait's first foot positions until ``walk_start_s``, then the gait.
-    """
-    t = np.asarray(t, dtype=float)
-    stand_feet = np.array([leg.stand_foot_base for leg in robot.legs])
-    ramp = tl.walk_start_s - tl.settle_s
-    first, _ = foot_offsets(np.zeros(1), p, pattern)
-    walk = t >= tl.walk_start_s
-    off, _ = foot_offsets(np.where(walk, t - tl.walk_start_s, 0.0), p, pattern)
-    w = np.clip((t - tl.settle_s) / ramp, 0.0, 1.0) if ramp > 0 else np.ones_like(t)
-    w = (3 * w**2 - 2 * w**3)[:, None, None]
-    feet = np.where(walk[:, None, None], stand_feet[None] + off, stand_feet[None] + w * first)
-    q, clamped = robot_ik(robot, feet)
-    settle = t < tl.settle_s
-    q[settle] = standing_pose(robot)
-    clamped[settle] = False
-    return q, clamped
 
 
 def _limits(robot: MultiBody) -> tuple[Limits, dict[str, list[float]]]:
@@ -101,8 +66,6 @@ def build_trajectory(ev: Evaluator, x: NDArray[np.float64], rate_hz: float, metr
     `metrics` are the solution's (recorded in its run, or from a fresh evaluation): the file carries its
     objectives, torque constraint, fell and success, and the whole metrics dict under ``extra.metrics``.
     """
-    from modgait import __version__
-
     if not (math.isfinite(rate_hz) and 1.0 <= rate_hz <= 10_000.0):
         raise UserError(f"--rate: {rate_hz:g} Hz is outside 1 .. 10000 Hz")
     if cycles is not None and cycles < 1:
@@ -138,7 +101,7 @@ def build_trajectory(ev: Evaluator, x: NDArray[np.float64], rate_hz: float, metr
         "interpolation": "cubic",  # how replay resamples to the control rate (a hint for controllers)
         "clamped_targets": int(clamped.sum()),
         "joint_limits": per_joint,
-        "metrics": {k: v for k, v in metrics.items() if _jsonable(v)},
+        "metrics": {k: json_safe(v) for k, v in metrics.items() if json_safe(v) is not None},
     }
     return Trajectory(
         robot=str(cfg.robot), gait=ev.pattern.name, terrain=cfg.terrain.label(), n_legs=nl,
@@ -150,18 +113,6 @@ def build_trajectory(ev: Evaluator, x: NDArray[np.float64], rate_hz: float, metr
         fell=bool(metrics.get("fell", False)), success=bool(metrics.get("success", False)),
         t_s=t, q_rad=q, extra=extra,
     )
-
-
-def _jsonable(v: object) -> bool:
-    if isinstance(v, bool | int | str) or v is None:
-        return True
-    if isinstance(v, float):
-        return math.isfinite(v)
-    if isinstance(v, list | tuple):
-        return all(_jsonable(e) for e in v)
-    if isinstance(v, dict):
-        return all(isinstance(k, str) and _jsonable(e) for k, e in v.items())
-    return False
 
 
 INTERPOLATIONS = ("cubic", "linear")
@@ -179,18 +130,13 @@ def resample(traj: Trajectory, t: NDArray[np.float64], method: str = "cubic") ->
     t = np.clip(t, traj.t_s[0], traj.t_s[-1])
     if method == "linear" or traj.n_samples < 4:
         return np.stack([np.interp(t, traj.t_s, traj.q_rad[:, j]) for j in range(traj.n_joints)], axis=-1)
-    from scipy.interpolate import CubicSpline
+    from scipy.interpolate import CubicSpline  # deferred: scipy.interpolate is slow to import
 
     return np.asarray(CubicSpline(traj.t_s, traj.q_rad, axis=0)(t))
 
 
 def problem_of(traj: Trajectory) -> ProblemConfig:
     """The problem a trajectory was exported from (``extra.problem``)."""
-    from pydantic import ValidationError
-
-    from modgait.config import ProblemConfig
-    from modgait.validation import format_validation_error
-
     prob = traj.extra.get("problem")
     if not isinstance(prob, dict):
         raise UserError("replay: the trajectory has no extra.problem (not exported by modgait "
@@ -235,9 +181,6 @@ def replay_trajectory(traj: Trajectory, cfg: ProblemConfig | None = None, method
 
     At the control rate the file's samples are used as they are (the replay is then the evaluation itself).
     """
-    from modgait.evaluate import Evaluator
-    from modgait.objectives.metrics import compute_metrics
-
     cfg = cfg or problem_of(traj)
     ev = Evaluator(cfg)
     if traj.joint_names != ev.robot.joint_names():
@@ -259,8 +202,7 @@ def replay_trajectory(traj: Trajectory, cfg: ProblemConfig | None = None, method
         q = traj.q_rad[k]  # the control grid is a subset of the file's samples
     else:
         q = resample(traj, grid, method)
-    tr = ev.backend.simulate([q], [walk_start], 1)[0]
-    m = compute_metrics(tr, ev.geometry, cfg.terrain, cfg.objectives, 0, traj.period_s).to_dict()
+    m = ev.run_targets(q, walk_start, traj.period_s).metrics.to_dict()
     got = {k: float(m[k]) for k in (*OBJECTIVE_KEYS, "torque_violation")}
     rec = {**{k: float(v) for k, v in traj.objectives.items() if v is not None},
            "torque_violation": traj.torque_violation}
@@ -268,3 +210,27 @@ def replay_trajectory(traj: Trajectory, cfg: ProblemConfig | None = None, method
     within = all(dev.get(k, math.inf) <= REPLAY_RTOL for k in OBJECTIVE_KEYS)
     return ReplayResult(traj.rate_hz, cfg.sim.control_hz, (n - walk_start) * dt, n == want, got, rec, dev,
                         within and n == want, m)
+
+
+def replay_trajectory_file(path: Path, method: str = "cubic") -> ReplayResult:
+    """Load a trajectory file and replay it in simulation (see replay_trajectory)."""
+    return replay_trajectory(load_trajectory(path), method=method)
+
+
+def export_solution(src: SolutionSource, out: Path, rate_hz: float, cycles: int | None = None,
+                    check: bool = False) -> dict[str, Any]:
+    """Write the solution's trajectory (.json or .csv + .meta.json); with `check`, replay the written file."""
+    ext = Path(out).suffix.lower().lstrip(".")
+    if ext not in ("json", "csv"):
+        raise UserError(f"-o: unknown trajectory format '{Path(out).suffix or out}'; use a .json or .csv file name")
+    ev = cached_evaluator(src.cfg)
+    metrics = solution_metrics(ev, src)
+    traj = build_trajectory(ev, src.x, rate_hz, metrics, cycles, source=src.origin)
+    path = save_trajectory(traj, out)
+    summary: dict[str, Any] = {"path": str(path), "rate_hz": traj.rate_hz, "samples": traj.n_samples,
+                               "cycles": traj.cycles, "period_s": traj.period_s, "duty_factor": traj.duty_factor,
+                               "objectives": traj.objectives, "constraint": traj.constraint,
+                               "clamped_targets": traj.extra["clamped_targets"]}
+    if check:
+        summary["replay"] = replay_trajectory_file(path).to_dict()
+    return summary

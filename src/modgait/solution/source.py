@@ -1,7 +1,7 @@
 """Where a gait to render / plot / export comes from: a stored run's solution, or problem options + params.
 
 ``RUN --solution ID`` reads the problem config, decision vector and recorded metrics from the run store
-(``modgait.store.runstore.RunStore``, imported lazily); otherwise the problem comes from the usual
+(``modgait.store.runstore.RunStore``); otherwise the problem comes from the usual
 ``--config/--robot/--gait/--terrain ...`` options and the decision vector from the mid-range default
 overridden by ``--params FILE.json`` and ``--set`` (as in ``modgait evaluate``).
 """
@@ -16,8 +16,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from modgait.config import ProblemConfig
-from modgait.errors import UserError
+from modgait.core.errors import UserError
+from modgait.gait.params import check_in_bounds, parse_params
+from modgait.problem.config import ProblemConfig
+from modgait.problem.evaluator import Evaluator, cached_evaluator
+from modgait.store.runstore import RunStore
+
+SUMMARY_KEYS = ("speed", "stability", "load", "torque_violation", "fell", "success", "status")
 
 
 @dataclass
@@ -37,12 +42,20 @@ class SolutionSource:
         return f"{self.cfg.robot} {self.cfg.gait.pattern} {self.cfg.terrain.label()}"
 
 
+def summary_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
+    """The metrics a media command reports (SUMMARY_KEYS) out of a whole metrics dict."""
+    return {k: metrics[k] for k in SUMMARY_KEYS}
+
+
+def solution_metrics(ev: Evaluator, src: SolutionSource) -> dict[str, Any]:
+    """The solution's recorded metrics, or those of a fresh evaluation when none (or incomplete) were recorded."""
+    need = ("speed", "stability", "load", "torque_violation")
+    if src.metrics and all(isinstance(src.metrics.get(k), int | float) for k in need):
+        return dict(src.metrics)
+    return ev.evaluate(src.x[None])[0].metrics.to_dict()
+
+
 def _load_run_solution(run: Path, eval_id: int) -> tuple[ProblemConfig, NDArray[np.float64], dict[str, Any]]:
-    try:
-        from modgait.store.runstore import RunStore
-    except ImportError:
-        raise UserError("RUN --solution: the run store (modgait.store.runstore) is not available in this "
-                        "install; give the gait with --robot/--gait/--terrain and --params/--set") from None
     if not Path(run).exists():
         raise UserError(f"RUN: '{run}' does not exist; pass the run's folder or its run.sqlite "
                         "(modgait optimize --out)")
@@ -80,9 +93,6 @@ def resolve_solution(run: Path | None, solution: int | None, problem: Callable[[
     if solution is not None:
         raise UserError("--solution: needs the RUN it belongs to as the first argument, e.g. "
                         "`modgait render runs/default --solution 42 -o gait.mp4`")
-    from modgait.evaluate import cached_evaluator
-    from modgait.gait.params import check_in_bounds, parse_params
-
     cfg = problem()
     ev = cached_evaluator(cfg)
     x = parse_params(ev.robot.n_legs, ev.default_x(), set_expr, Path(params) if params else None)

@@ -8,16 +8,14 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from modgait.config import GaitConfig, ProblemConfig, build_problem
-from modgait.errors import UserError
-from modgait.validation import format_validation_error, read_toml
+from modgait.core.errors import UserError
+from modgait.core.validation import format_validation_error
+from modgait.objectives.table import OBJECTIVES, hv_reference
+from modgait.problem.config import ConfigFile, GaitConfig, ProblemConfig, build_problem, read_config
 
-OBJECTIVES: tuple[str, ...] = ("speed", "stability", "load")  # minimised as J = [-speed, -stability, load]
-DEFAULT_PATTERN = "tetrapod"  # `modgait optimize` default: hexapod, tetrapod, flat (DESIGN.md / issue 3)
+DEFAULT_PATTERN = "tetrapod"  # `modgait optimize` default: hexapod, tetrapod, flat (docs/design.md)
 PAPER_POINTS = 91  # the paper's number of reference directions (12 partitions in 3-D, 90 in 2-D)
 DEFAULT_PARTITIONS = {3: 12, 2: 90}
-# Hypervolume reference point in J space (normalised objectives), per objective; see docs/optimize.md.
-HV_REF = {"speed": 0.5, "stability": 0.5, "load": 6.0}
 # Metrics a user constraint may bound (numeric fields of modgait.objectives.metrics.Metrics).
 CONSTRAINT_METRICS = ("speed", "stability", "load", "peak_load", "max_torque_nm", "distance_x_m", "distance_y_m",
                       "max_connector_force_n", "max_bending_moment_nm", "clamped_targets", "cycles_evaluated",
@@ -35,6 +33,14 @@ def default_problem() -> ProblemConfig:
 def n_ref_dirs(n_obj: int, partitions: int) -> int:
     """Number of Das-Dennis reference directions: C(partitions + n_obj - 1, n_obj - 1)."""
     return math.comb(partitions + n_obj - 1, n_obj - 1)
+
+
+def fit_partitions(n_obj: int, pop_size: int) -> int:
+    """The paper's partitions (12 in 3-D, 90 in 2-D: 91 directions) or, for a smaller population, the most that fit."""
+    p = DEFAULT_PARTITIONS.get(n_obj, 12)
+    while p > 1 and n_ref_dirs(n_obj, p) > pop_size:
+        p -= 1
+    return p
 
 
 class ConstraintSpec(BaseModel):
@@ -146,7 +152,7 @@ class OptimizeConfig(BaseModel):
     @property
     def reference_point(self) -> tuple[float, ...]:
         """Hypervolume reference point in J space (minimised, normalised objectives)."""
-        return self.hv_ref if self.hv_ref is not None else tuple(HV_REF[o] for o in self.objectives)
+        return self.hv_ref if self.hv_ref is not None else hv_reference(self.objectives)
 
     def result_key(self) -> dict[str, Any]:
         """The settings that decide the result (everything but where evaluations run), as JSON data."""
@@ -168,25 +174,16 @@ def parse_optimize(data: dict[str, Any], problem: ProblemConfig, source: str) ->
         raise UserError(format_validation_error(exc, source)) from None
 
 
-def _pattern_given(config: Path | None) -> bool:
-    if config is None:
-        return False
-    raw = read_toml(config)
-    data = raw.get("problem", raw) if isinstance(raw.get("problem"), dict) else raw
-    gait = data.get("gait")
-    return isinstance(gait, dict) and "pattern" in gait
-
-
-def default_gait(config: Path | None, gait: str | None) -> str | None:
+def default_gait(config: ConfigFile | None, gait: str | None) -> str | None:
     """The gait pattern override for an optimisation: the given one, else tetrapod unless the file sets one."""
-    if gait is not None or _pattern_given(config):
+    if gait is not None or (config is not None and config.pattern_given()):
         return gait
     return DEFAULT_PATTERN
 
 
-def build_optimize_config(config: Path | None, problem: ProblemConfig | None = None,
+def build_optimize_config(config: ConfigFile | None, problem: ProblemConfig | None = None,
                           overrides: dict[str, Any] | None = None) -> OptimizeConfig:
-    """An OptimizeConfig from an optional TOML file's [optimize] table, a problem and overrides (None = not given).
+    """An OptimizeConfig from an optional config file's [optimize] table, a problem and overrides (None = not given).
 
     Without `problem` the file's problem tables are used (tetrapod unless the file names a gait pattern).
     """
@@ -195,13 +192,14 @@ def build_optimize_config(config: Path | None, problem: ProblemConfig | None = N
     table: dict[str, Any] = {}
     source = "command line"
     if config is not None:
-        raw = read_toml(config)
-        opt = raw.get("optimize", {})
-        if not isinstance(opt, dict):
-            raise UserError(f"{config}: [optimize] must be a table")
-        table = dict(opt)
-        source = f"{config} [optimize]"
-    table.update({k: v for k, v in (overrides or {}).items() if v is not None})
+        if not isinstance(config.optimize, dict):
+            raise UserError(f"{config.source}: [optimize] must be a table")
+        table = dict(config.optimize)
+        source = f"{config.source} [optimize]"
+    given = {k: v for k, v in (overrides or {}).items() if v is not None}
+    if "runner" not in given and (given.get("scheduler") or given.get("dask_local")):
+        table.pop("runner", None)  # a scheduler given over the file's runner: the validator's default (dask) applies
+    table.update(given)
     if "problem" in table:
         raise UserError(f"{source}: put the problem tables next to [optimize], not inside it")
     return parse_optimize(table, problem, source)
@@ -209,4 +207,4 @@ def build_optimize_config(config: Path | None, problem: ProblemConfig | None = N
 
 def load_optimize_config(path: Path) -> OptimizeConfig:
     """Load an OptimizeConfig from a TOML file (problem tables plus an [optimize] table)."""
-    return build_optimize_config(path)
+    return build_optimize_config(read_config(path))

@@ -15,7 +15,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from modgait.config import ProblemConfig
+from modgait.gait.generator import JointPlan
+from modgait.problem.config import ProblemConfig
+from modgait.problem.evaluator import Evaluator
+from modgait.robot.multibody import MultiBody
+from modgait.sim.trace import Trace
 
 ROLES = ("yaw", "hip", "knee")
 
@@ -45,10 +49,11 @@ def block_reduce(v: NDArray[np.float64], n_samples: int, how: str = "max") -> ND
 
 
 def _round(a: NDArray[np.float64], digits: int = 4) -> list[Any]:
-    return np.round(np.asarray(a, dtype=float), digits).tolist()
+    out: list[Any] = np.round(np.asarray(a, dtype=float), digits).tolist()
+    return out
 
 
-def reduce_trace(tr: Any, plan: Any, robot: Any, weight_n: float, n_samples: int) -> dict[str, Any]:
+def reduce_trace(tr: Trace, plan: JointPlan, robot: MultiBody, weight_n: float, n_samples: int) -> dict[str, Any]:
     """The report's curves of one trace (see the module docstring)."""
     w = tr.window()
     dt = float(tr.dt)
@@ -80,30 +85,15 @@ def reduce_trace(tr: Any, plan: Any, robot: Any, weight_n: float, n_samples: int
 def solution_curves(problem: ProblemConfig, xs: Sequence[NDArray[np.float64]] | NDArray[np.float64],
                     n_samples: int = 200, n_workers: int = 1) -> list[dict[str, Any]]:
     """Re-simulate each decision vector and return its reduced curves (a failed plan gives an empty dict)."""
-    from modgait.evaluate import Evaluator
-
     ev = Evaluator(problem)
-    xs = np.atleast_2d(np.asarray(xs, dtype=float))
-    plans: list[Any] = []
-    for x in xs:
-        try:
-            plans.append(ev.plan(x))
-        except Exception:  # noqa: BLE001 - a vector the planner rejects simply has no curves
-            plans.append(None)
-    ok = [i for i, p in enumerate(plans) if p is not None]
-    okplans = [plans[i] for i in ok]
     weight = ev.geometry.weight_n
 
-    def consume(k: int, tr: Any) -> dict[str, Any]:
+    def consume(_: int, plan: JointPlan, tr: Trace) -> dict[str, Any]:
         if tr.status != "ok":
             return {"status": tr.status}
-        d = reduce_trace(tr, okplans[k], ev.robot, weight, n_samples)
+        d = reduce_trace(tr, plan, ev.robot, weight, n_samples)
         d["status"] = "ok"
         return d
 
-    done = ev.backend.simulate([p.q_target for p in okplans], [p.schedule.walk_start for p in okplans],
-                               n_workers, consume) if okplans else []
-    out: list[dict[str, Any]] = [{} for _ in range(len(xs))]
-    for i, d in zip(ok, done, strict=True):
-        out[i] = d
-    return out
+    done = ev.rollout(np.atleast_2d(np.asarray(xs, dtype=float)), n_workers, consume)
+    return [d if d is not None else {} for d in done]

@@ -14,8 +14,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from modgait.errors import UserError
-from modgait.store.atomic import atomic_write_text
+from modgait.core.atomic import atomic_write_text
+from modgait.core.errors import UserError
 
 FORMAT = "modgait-trajectory/1"
 UNITS = {"time": "s", "angle": "rad", "torque": "N m"}
@@ -191,14 +191,33 @@ class Trajectory:
     # ------------------------------------------------------------------ validation
     def validate(self) -> None:
         """Check types, shapes and consistency; raise UserError naming the first bad field."""
+        self._check_identity()
+        n_joints = self._check_leg_counts()
+        self._check_units()
+        self._check_joint_names(n_joints)
+        self._check_joint_leg(n_joints)
+        self._check_gait_timing()
+        self._check_limits(n_joints)
+        self._check_outcome()
+        self._check_times()
+        self._check_angles(n_joints)
+
+    def _check_identity(self) -> None:
+        """format, robot, gait, terrain."""
         if self.format != FORMAT:
             raise _err("format", f"{self.format!r} is not {FORMAT!r}", f"export the trajectory as {FORMAT}")
         self.robot = _str(self.robot, "robot")
         self.gait = _str(self.gait, "gait")
         self.terrain = _str(self.terrain, "terrain")
+
+    def _check_leg_counts(self) -> int:
+        """n_legs and joints_per_leg; return the number of joint columns they imply."""
         self.n_legs = _int(self.n_legs, "n_legs")
         self.joints_per_leg = _int(self.joints_per_leg, "joints_per_leg")
-        n_joints = self.n_legs * self.joints_per_leg
+        return self.n_legs * self.joints_per_leg
+
+    def _check_units(self) -> None:
+        """units must be exactly UNITS (no conversion on load)."""
         if not isinstance(self.units, Mapping):
             raise _err("units", "expected an object", f"write {UNITS}")
         for k, v in UNITS.items():
@@ -206,6 +225,8 @@ class Trajectory:
                 raise _err(f"units.{k}", f"{self.units.get(k)!r} is not {v!r}", f"convert to {v!r} before export")
         self.units = dict(self.units)
 
+    def _check_joint_names(self, n_joints: int) -> None:
+        """One unique, CSV-safe name per column."""
         if not isinstance(self.joint_names, list | tuple) or len(self.joint_names) != n_joints:
             got = len(self.joint_names) if isinstance(self.joint_names, list | tuple) else type(self.joint_names)
             raise _err(
@@ -220,6 +241,8 @@ class Trajectory:
             if any(c in n for c in ',"\n\r'):
                 raise _err(f"joint_names[{i}]", f"{n!r} contains a comma, quote or newline", "use plain names")
 
+    def _check_joint_leg(self, n_joints: int) -> None:
+        """One 1-based leg number per column, joints_per_leg columns for every leg."""
         if not isinstance(self.joint_leg, list | tuple) or len(self.joint_leg) != n_joints:
             raise _err("joint_leg", f"expected {n_joints} leg numbers", "one 1-based leg number per q_rad column")
         self.joint_leg = [_int(x, f"joint_leg[{i}]", 1) for i, x in enumerate(self.joint_leg)]
@@ -235,6 +258,8 @@ class Trajectory:
                     "assign joints_per_leg columns to every leg",
                 )
 
+    def _check_gait_timing(self) -> None:
+        """rate_hz, period_s, duty_factor in (0, 1), one phase in [0, 1) per leg, cycles."""
         self.rate_hz = _num(self.rate_hz, "rate_hz", positive=True)
         self.period_s = _num(self.period_s, "period_s", positive=True)
         self.duty_factor = _num(self.duty_factor, "duty_factor")
@@ -248,6 +273,8 @@ class Trajectory:
                 raise _err(f"phases[{i}]", f"{p} is not in [0, 1)", "use a fraction of the period")
         self.cycles = _int(self.cycles, "cycles")
 
+    def _check_limits(self, n_joints: int) -> None:
+        """limits (a Limits or its JSON dict) with one position range per column."""
         if isinstance(self.limits, Mapping):
             self.limits = Limits.from_dict(self.limits)
         if not isinstance(self.limits, Limits):
@@ -259,6 +286,8 @@ class Trajectory:
                 "one [lo, hi] per joint",
             )
 
+    def _check_outcome(self) -> None:
+        """objectives and constraint (numbers; torque_violation required), fell and success (booleans)."""
         for name in ("objectives", "constraint"):
             d = getattr(self, name)
             if not isinstance(d, Mapping):
@@ -272,6 +301,8 @@ class Trajectory:
                 raise _err(name, f"expected true/false, got {v!r}", "write a JSON boolean")
             setattr(self, name, bool(v))
 
+    def _check_times(self) -> None:
+        """t_s: a flat, finite, non-negative time list sampled uniformly at rate_hz."""
         try:
             t = np.asarray(self.t_s, dtype=float)
         except (TypeError, ValueError) as exc:
@@ -295,16 +326,20 @@ class Trajectory:
                     "sample uniformly at rate_hz",
                 )
         self.t_s = t
+
+    def _check_angles(self, n_joints: int) -> None:
+        """q_rad: finite angles, one row of n_joints per time sample (run after _check_times)."""
         try:
             q = np.asarray(self.q_rad, dtype=float)
         except (TypeError, ValueError) as exc:
             raise _err(
                 "q_rad", "not a rectangular list of number rows", "one row of n_joints numbers per sample"
             ) from exc
-        if q.ndim != 2 or q.shape != (t.shape[0], n_joints):
+        n_samples = self.t_s.shape[0]
+        if q.ndim != 2 or q.shape != (n_samples, n_joints):
             raise _err(
                 "q_rad",
-                f"shape {q.shape} is not (len(t_s)={t.shape[0]}, n_joints={n_joints})",
+                f"shape {q.shape} is not (len(t_s)={n_samples}, n_joints={n_joints})",
                 "one row of n_joints angles per time sample",
             )
         if not np.all(np.isfinite(q)):
@@ -366,10 +401,6 @@ class Trajectory:
         return cls(**kwargs)
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    atomic_write_text(path, text)
-
-
 def _json_text(traj: Trajectory) -> str:
     meta = json.dumps(traj.metadata(), indent=1)
     rows = ",\n  ".join(json.dumps(row) for row in traj.q_rad.tolist())
@@ -394,7 +425,7 @@ def save_trajectory(
     kind = fmt or p.suffix.lower().lstrip(".")
     traj.validate()
     if kind == "json":
-        _atomic_write_text(p, _json_text(traj))
+        atomic_write_text(p, _json_text(traj))
     elif kind == "csv":
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
@@ -404,8 +435,8 @@ def save_trajectory(
         meta = traj.metadata()
         meta["data_file"] = p.name
         meta["n_samples"] = traj.n_samples
-        _atomic_write_text(p, buf.getvalue())
-        _atomic_write_text(meta_path_for(p), json.dumps(meta, indent=1) + "\n")
+        atomic_write_text(p, buf.getvalue())
+        atomic_write_text(meta_path_for(p), json.dumps(meta, indent=1) + "\n")
     else:
         raise UserError(f"trajectory output '{p}': unknown format {kind!r}; fix: use a .json or .csv file name")
     return p
@@ -469,53 +500,3 @@ def load_trajectory(path: str | os.PathLike[str]) -> Trajectory:
         if msg.startswith(f"trajectory file '{p}'") or msg.startswith(f"'{p}"):
             raise
         raise UserError(f"{p}: {msg}") from exc
-
-
-def synthetic_trajectory(
-    *,
-    n_legs: int = 6,
-    joints_per_leg: int = 3,
-    rate_hz: float = 100.0,
-    n_samples: int = 50,
-    amplitude_rad: float = 0.3,
-    fell: bool = False,
-    torque_violation: float = -0.2,
-) -> Trajectory:
-    """A small valid sinusoidal trajectory (for dry runs, demos and tests; not a real gait)."""
-    n_joints = n_legs * joints_per_leg
-    t = np.arange(n_samples) / rate_hz
-    period = 1.0
-    phases = [0.0 if leg % 2 == 0 else 0.5 for leg in range(n_legs)]
-    q = np.zeros((n_samples, n_joints))
-    for leg in range(n_legs):
-        for j in range(joints_per_leg):
-            c = leg * joints_per_leg + j
-            q[:, c] = amplitude_rad * np.sin(2 * np.pi * (t / period + phases[leg]) + j)
-    names = [f"leg{leg + 1}_j{j + 1}" for leg in range(n_legs) for j in range(joints_per_leg)]
-    return Trajectory(
-        robot="synthetic",
-        gait="sine",
-        terrain="flat",
-        n_legs=n_legs,
-        joints_per_leg=joints_per_leg,
-        joint_names=names,
-        joint_leg=[leg + 1 for leg in range(n_legs) for _ in range(joints_per_leg)],
-        rate_hz=rate_hz,
-        period_s=period,
-        duty_factor=0.6,
-        phases=phases,
-        cycles=max(1, int(n_samples / rate_hz / period)),
-        limits=Limits(
-            position_rad=np.tile([-1.5, 1.5], (n_joints, 1)),
-            velocity_rad_s=30.0,
-            torque_nm=12.0,
-            kp=40.0,
-            kd=1.0,
-        ),
-        objectives={"speed": 0.1, "stability": 0.5, "load": 0.2},
-        constraint={"torque_violation": torque_violation},
-        fell=fell,
-        success=not fell,
-        t_s=t,
-        q_rad=q,
-    )

@@ -7,7 +7,7 @@ In-process::
 
 As a subprocess (prints ``READY`` once the port is open, writes a JSON report at exit)::
 
-    python -m modgait.deploy.fake_controller --port /dev/pts/5 [--drop-every K] [--corrupt-every K]
+    python -m modgait.testing.fake_controller --port /dev/pts/5 [--drop-every K] [--corrupt-every K]
         [--drop-ack-every K] [--corrupt-ack-every K] [--drop-byte-every N] [--report FILE] [--timeout-s S]
 
 Sequencing rule (the one the real firmware implements): a START opens a session and sets the next expected
@@ -28,7 +28,10 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
+import serial
+
 from modgait.deploy.cybergear import CyberGearBus
+from modgait.deploy.ports import BytePort
 from modgait.deploy.protocol import (
     BROADCAST_LEG,
     SOF,
@@ -48,7 +51,6 @@ from modgait.deploy.protocol import (
     encode_nack,
     encode_status_payload,
 )
-from modgait.deploy.serial_link import BytePort
 
 LIMIT_TOLERANCE_RAD = 1e-6
 
@@ -439,9 +441,7 @@ class FakeLegController:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """CLI entry: serve one pyserial port until ESTOP or timeout; print READY, write the JSON report."""
-    import serial  # local: keep module import light for in-process users
-
-    ap = argparse.ArgumentParser(prog="python -m modgait.deploy.fake_controller", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m modgait.testing.fake_controller", description=__doc__.split("\n")[0])
     ap.add_argument("--port", required=True, help="pyserial URL or device path (e.g. a pty slave /dev/pts/N)")
     ap.add_argument("--baud", type=int, default=921600)
     ap.add_argument("--legs", default="", help="comma-separated leg ids to serve (default: all)")

@@ -2,17 +2,18 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from modgait.errors import UserError
+from modgait.core.errors import UserError
+from modgait.core.validation import format_validation_error, read_toml
 from modgait.gait.params import GaitBounds
 from modgait.objectives.metrics import ObjectiveSettings
 from modgait.sim.base import SimSettings
 from modgait.terrain.terrain import TerrainConfig
-from modgait.validation import format_validation_error, read_toml
 
 STEP_SIM_DEFAULTS = {"cycles": 8.0, "max_walk_s": 20.0}  # climbing a step needs more time than flat ground
 
@@ -56,13 +57,37 @@ class ProblemConfig(BaseModel):
     objectives: ObjectiveSettings = ObjectiveSettings()
 
 
-
 def parse_problem(data: dict[str, Any], source: str) -> ProblemConfig:
     """Validate a problem config dict (e.g. a TOML file's [problem] table or top level)."""
     try:
         return ProblemConfig.model_validate(data)
     except ValidationError as exc:
         raise UserError(format_validation_error(exc, source)) from None
+
+
+@dataclass(frozen=True)
+class ConfigFile:
+    """A config TOML file read once: its problem tables, its [optimize] value, its name and its folder."""
+
+    problem: dict[str, Any]  # the [problem] table, or the top level less [optimize]
+    optimize: Any  # the top-level [optimize] value as written ({} when absent; checked by build_optimize_config)
+    source: str  # the file name, for error messages
+    base_dir: Path  # relative robot TOML paths are relative to the file
+
+    def pattern_given(self) -> bool:
+        """Whether the file names a gait pattern."""
+        gait = self.problem.get("gait")
+        return isinstance(gait, dict) and "pattern" in gait
+
+
+def read_config(path: Path | None) -> ConfigFile | None:
+    """Read and split a config TOML file (None: no file): the one parse of a command's --config."""
+    if path is None:
+        return None
+    raw = read_toml(path)
+    data = raw.get("problem", raw) if isinstance(raw.get("problem"), dict) else raw
+    problem = {k: v for k, v in data.items() if k not in ("optimize",)}
+    return ConfigFile(problem, raw.get("optimize", {}), str(path), path.parent)
 
 
 def load_problem(path: Path) -> ProblemConfig:
@@ -80,20 +105,18 @@ def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def build_problem(config: Path | None, overrides: dict[str, Any]) -> ProblemConfig:
-    """A ProblemConfig from an optional TOML file (top level or its [problem] table) plus CLI overrides.
+def build_problem(config: ConfigFile | None, overrides: dict[str, Any]) -> ProblemConfig:
+    """A ProblemConfig from an optional config file (top level or its [problem] table) plus CLI overrides.
 
     Overrides are nested dicts with None values dropped, e.g. {"terrain": {"kind": "slope"}}.
     """
     data: dict[str, Any] = {}
     source = "command line"
     if config is not None:
-        raw = read_toml(config)
-        data = raw.get("problem", raw) if isinstance(raw.get("problem"), dict) else raw
-        data = {k: v for k, v in data.items() if k not in ("optimize",)}
-        source = str(config)
+        data = dict(config.problem)
+        source = config.source
         if isinstance(data.get("robot"), str) and data["robot"].endswith(".toml"):
-            data["robot"] = str((config.parent / data["robot"]).resolve())
+            data["robot"] = str((config.base_dir / data["robot"]).resolve())
     return parse_problem(_merge(data, _prune(overrides)), source)
 
 

@@ -8,8 +8,9 @@ from typing import Any
 
 import numpy as np
 
-from modgait.config import ProblemConfig
-from modgait.evaluate import Evaluator
+from modgait.optimize.bench import bench_default_optimisation
+from modgait.problem.config import ProblemConfig
+from modgait.problem.evaluator import Evaluator
 from modgait.sim.base import SimSettings
 
 BENCH_SEED = 20240607
@@ -62,6 +63,4 @@ def bench_engines(n: int = 91, seconds: float = 10.0, workers: int = 0) -> dict[
 
 def bench_optimize(workers: int = 0, engine: str = "mujoco") -> dict[str, Any]:
     """Time the paper's default optimisation (delegates to modgait.optimize)."""
-    from modgait.optimize.bench import bench_default_optimisation
-
     return bench_default_optimisation(workers=_workers(workers), engine=engine)

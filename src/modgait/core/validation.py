@@ -8,7 +8,7 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from modgait.errors import UserError
+from modgait.core.errors import UserError
 
 
 def format_validation_error(exc: ValidationError, source: str) -> str:

@@ -5,22 +5,26 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
+from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
-from modgait.config import ProblemConfig
 from modgait.gait.generator import JointPlan, Schedule, make_schedule, plan_joints
 from modgait.gait.ik import standing_pose
-from modgait.gait.params import decode, midrange, vector_bounds
+from modgait.gait.params import check_in_bounds, decode, midrange, parse_params, variable_names, vector_bounds
 from modgait.gait.patterns import Pattern, get_pattern
 from modgait.objectives.metrics import Geometry, Metrics, compute_metrics, failed_metrics
 from modgait.objectives.support import inscribed_radius
+from modgait.problem.config import ProblemConfig
 from modgait.robot.assembly import build_robot
 from modgait.robot.multibody import MultiBody
 from modgait.sim.base import Backend, get_backend
 from modgait.sim.trace import Trace, copy_trace
 from modgait.terrain.terrain import step_edge_x
+
+R = TypeVar("R")  # what a rollout consumer returns
 
 
 def robot_geometry(robot: MultiBody, cfg: ProblemConfig) -> Geometry:
@@ -66,7 +70,7 @@ class Evaluator:
     def backend(self) -> Backend:
         """The physics backend (built lazily, once per process)."""
         if self._backend is None:
-            self._backend = get_backend(self.cfg.engine)(self.robot, self.cfg.terrain, self.cfg.sim)
+            self._backend = get_backend(self.cfg.engine)(self.robot, self.cfg.terrain, self.cfg.sim, self.q_stand)
         return self._backend
 
     @property
@@ -83,17 +87,21 @@ class Evaluator:
         s = self.cfg.sim
         return make_schedule(decode(x, self.robot.n_legs), s.dt, s.cycles, s.max_walk_s, s.settle_s, s.ramp_s)
 
-    def plan(self, x: NDArray[np.float64]) -> JointPlan:
-        """Joint targets of x for the whole evaluation."""
-        return plan_joints(self.robot, self.pattern, decode(x, self.robot.n_legs), self.schedule(x), self.q_stand)
+    def plan(self, x: NDArray[np.float64], schedule: Schedule | None = None) -> JointPlan:
+        """Joint targets of x for the whole evaluation (or over another time layout `schedule`)."""
+        sched = self.schedule(x) if schedule is None else schedule
+        return plan_joints(self.robot, self.pattern, decode(x, self.robot.n_legs), sched, self.q_stand)
 
-    def evaluate(self, xs: NDArray[np.float64], n_workers: int = 1, keep_traces: bool = False,
-                 on_done: Callable[[int], None] | None = None) -> list[Evaluation]:
-        """Evaluate a batch (B, n_var); a failing simulation becomes a failed record, never an exception.
+    def score(self, trace: Trace, period_s: float | None, clamped: int = 0) -> Metrics:
+        """Objectives, constraints and recorded metrics of a simulated trace (period_s: the gait's T, None: none)."""
+        return compute_metrics(trace, self.geometry, self.cfg.terrain, self.cfg.objectives, clamped, period_s)
 
-        on_done(n), if given, is called as evaluations finish (n of them at a time), e.g. for a progress bar.
+    def rollout(self, xs: NDArray[np.float64], n_workers: int,
+                consume: Callable[[int, JointPlan, Trace], R]) -> list[R | None]:
+        """Plan each row of xs and simulate the plans: consume(i, plan, trace) per row i; None where planning failed.
+
+        The trace may be a view into engine buffers, valid only during the call: copy what you keep.
         """
-        xs = np.atleast_2d(np.asarray(xs, dtype=float))
         plans: list[JointPlan | None] = []
         for x in xs:
             try:
@@ -102,32 +110,58 @@ class Evaluator:
                 plans.append(None)
         ok = [i for i, p in enumerate(plans) if p is not None]
         okplans = [p for p in plans if p is not None]
+        out: list[R | None] = [None] * len(plans)
+        if not okplans:
+            return out
+        done = self.backend.simulate([p.q_target for p in okplans], [p.schedule.walk_start for p in okplans],
+                                     n_workers, lambda k, tr: consume(ok[k], okplans[k], tr))
+        for i, d in zip(ok, done, strict=True):
+            out[i] = d
+        return out
 
-        def consume(k: int, tr: Trace) -> Evaluation:
-            plan = okplans[k]
-            m = compute_metrics(tr, self.geometry, self.cfg.terrain, self.cfg.objectives, plan.clamped,
-                                plan.timing.period_s)
+    def evaluate(self, xs: NDArray[np.float64], n_workers: int = 1, keep_traces: bool = False,
+                 on_done: Callable[[int], None] | None = None) -> list[Evaluation]:
+        """Evaluate a batch (B, n_var); a failing simulation becomes a failed record, never an exception.
+
+        on_done(n), if given, is called as evaluations finish (n of them at a time), e.g. for a progress bar.
+        """
+        xs = np.atleast_2d(np.asarray(xs, dtype=float))
+
+        def consume(i: int, plan: JointPlan, tr: Trace) -> Evaluation:
+            m = self.score(tr, plan.timing.period_s, plan.clamped)
             if on_done is not None:
                 on_done(1)
-            return Evaluation(xs[ok[k]], m, copy_trace(tr) if keep_traces else None, plan if keep_traces else None)
+            return Evaluation(xs[i], m, copy_trace(tr) if keep_traces else None, plan if keep_traces else None)
 
-        done = self.backend.simulate([p.q_target for p in okplans], [p.schedule.walk_start for p in okplans],
-                                     n_workers, consume)
-        by_index = dict(zip(ok, done, strict=True))
-        if on_done is not None and len(ok) < len(xs):
-            on_done(len(xs) - len(ok))
-        return [by_index[i] if i in by_index else Evaluation(x, failed_metrics("error", "gait planning failed"))
-                for i, x in enumerate(xs)]
+        done = self.rollout(xs, n_workers, consume)
+        n_failed = sum(d is None for d in done)
+        if on_done is not None and n_failed:
+            on_done(n_failed)
+        return [d if d is not None else Evaluation(x, failed_metrics("error", "gait planning failed"))
+                for x, d in zip(xs, done, strict=True)]
+
+    def run_targets(self, q: NDArray[np.float64], walk_start: int, period_s: float | None, clamped: int = 0,
+                    keep_trace: bool = False) -> Evaluation:
+        """Simulate joint targets q (n_steps, n_joints) and score them (a plan, a standing pose, a replayed file).
+
+        walk_start: first step of the scored window; period_s: the gait's T (None: no gait); clamped: targets
+        the planner clamped. The Evaluation has no decision vector (x is NaN) and no plan.
+        """
+        def consume(_: int, tr: Trace) -> Evaluation:
+            kept = copy_trace(tr) if keep_trace else None
+            return Evaluation(np.full(self.n_var, np.nan), self.score(tr if kept is None else kept, period_s, clamped),
+                              kept, None)
+
+        result: Evaluation = self.backend.simulate([q], [walk_start], 1, consume)[0]
+        return result
 
     def stand(self, seconds: float = 5.0) -> Evaluation:
         """A standing trial: the standing pose held for `seconds` after the settling period."""
         s = self.cfg.sim
         n_settle = int(round(s.settle_s / s.dt))
         n = n_settle + int(round(seconds / s.dt))
-        q = np.broadcast_to(standing_pose(self.robot), (n, self.robot.n_joints)).copy()
-        tr = self.backend.simulate([q], [n_settle], 1, lambda _, t: copy_trace(t))[0]
-        m = compute_metrics(tr, self.geometry, self.cfg.terrain, self.cfg.objectives, 0)
-        return Evaluation(np.full(self.n_var, np.nan), m, tr, None)
+        q = np.broadcast_to(self.q_stand, (n, self.robot.n_joints)).copy()
+        return self.run_targets(q, n_settle, None, keep_trace=True)
 
 
 @lru_cache(maxsize=4)
@@ -143,24 +177,22 @@ EVAL_JSON_KEYS = ("speed", "stability", "load", "peak_load", "max_torque_nm", "t
 def evaluate_single(cfg: ProblemConfig, set_expr: str | None = None, params_path: str | None = None,
                     stand: bool = False, stand_s: float = 5.0) -> dict[str, object]:
     """Evaluate one gait (mid-range default, overridden by a params file and --set) or a standing trial."""
-    from pathlib import Path
-
-    from modgait.gait.params import check_in_bounds, parse_params, variable_names
-
     ev = Evaluator(cfg)
+    x: NDArray[np.float64] | None = None
+    plan: JointPlan | None = None
     if stand:
         result = ev.stand(stand_s)
-        x = None
     else:
         x = parse_params(ev.robot.n_legs, ev.default_x(), set_expr, Path(params_path) if params_path else None)
         check_in_bounds(x, cfg.gait.bounds, ev.pattern)
-        result = ev.evaluate(x[None], keep_traces=False)[0]
+        plan = ev.plan(x)
+        result = ev.run_targets(plan.q_target, plan.schedule.walk_start, plan.timing.period_s, plan.clamped)
     d = result.metrics.to_dict()
     out: dict[str, object] = {k: d[k] for k in EVAL_JSON_KEYS}
     out.update({k: v for k, v in d.items() if k not in out})
     out["robot"], out["gait"], out["terrain"], out["engine"] = (cfg.robot, ev.pattern.name,
                                                                 cfg.terrain.label(), cfg.engine)
-    if x is not None:
+    if x is not None and plan is not None:
         out["params"] = dict(zip(variable_names(ev.robot.n_legs), [float(v) for v in x], strict=True))
-        out["period_s"] = ev.plan(x).timing.period_s
+        out["period_s"] = plan.timing.period_s
     return out

@@ -6,7 +6,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from pymoo.algorithms.moo.nsga3 import NSGA3
 from pymoo.core.problem import Problem
 from pymoo.indicators.hv import HV
@@ -16,7 +16,9 @@ from pymoo.operators.sampling.rnd import FloatRandomSampling
 from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 from pymoo.util.ref_dirs import get_reference_directions
 
-from modgait.optimize.config import OptimizeConfig
+from modgait.gait.params import variable_names
+from modgait.optimize.records import constraint_matrix, make_record, objective_matrix
+from modgait.problem.optimize_config import OptimizeConfig
 
 
 class GaitProblem(Problem):  # type: ignore[misc]
@@ -34,9 +36,6 @@ class GaitProblem(Problem):  # type: ignore[misc]
         self._calls = 0
 
     def _evaluate(self, x: NDArray[np.float64], out: dict[str, Any], *args: Any, **kwargs: Any) -> None:
-        from modgait.gait.params import variable_names
-        from modgait.optimize.records import constraint_matrix, make_record, objective_matrix
-
         if self.runner is None:
             raise RuntimeError("GaitProblem needs a runner to evaluate outside modgait.optimize.run")
         names = variable_names((self.n_var - 2) // 2)
@@ -67,12 +66,23 @@ def setup_algorithm(cfg: OptimizeConfig, problem: GaitProblem) -> NSGA3:
     return algo
 
 
-def nondominated(j: NDArray[np.float64]) -> NDArray[np.intp]:
-    """Indices of the non-dominated rows of J (minimised), ascending."""
+def nondominated(j: ArrayLike) -> NDArray[np.intp]:
+    """Indices of the non-dominated rows of J (minimised), ascending: the one Pareto filter of modgait.
+
+    Equal rows do not dominate each other (duplicates are all kept). A row with a NaN is incomparable: it is kept
+    and dominates nothing (pymoo alone would mishandle it; objectives in a run store are always finite).
+    """
+    j = np.asarray(j, dtype=float)
     if len(j) == 0:
         return np.zeros(0, dtype=np.intp)
-    front = NonDominatedSorting().do(np.asarray(j, float), only_non_dominated_front=True)
-    return np.sort(np.asarray(front, dtype=np.intp))
+    j = j.reshape(len(j), -1)
+    nan = np.isnan(j).any(axis=1)
+    rows = np.flatnonzero(~nan)
+    keep = [np.flatnonzero(nan)]
+    if len(rows):
+        front = NonDominatedSorting().do(j[rows], only_non_dominated_front=True)
+        keep.append(rows[np.asarray(front, dtype=np.intp)])
+    return np.sort(np.concatenate(keep)).astype(np.intp)
 
 
 def hypervolume(j: NDArray[np.float64], ref: Sequence[float]) -> float:

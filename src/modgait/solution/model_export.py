@@ -4,22 +4,20 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from modgait.config import ProblemConfig
-from modgait.errors import UserError
+from modgait.core.atomic import atomic_write_text
+from modgait.core.errors import UserError
+from modgait.problem.config import ProblemConfig
 from modgait.robot.assembly import build_robot
-from modgait.store.atomic import atomic_write_text
+from modgait.sim.mjcf import to_mjcf
+from modgait.sim.urdf import to_urdf
 
 
 def export_model_file(cfg: ProblemConfig, fmt: str, out: Path) -> Path:
     """Write the MJCF (`mjcf`) or URDF (`urdf`) of the robot to `out`."""
     robot = build_robot(cfg.robot)
     if fmt == "mjcf":
-        from modgait.sim.mjcf import to_mjcf
-
         text = to_mjcf(robot, cfg.terrain, cfg.sim.dt, cfg.sim.substeps)
     elif fmt == "urdf":
-        from modgait.sim.urdf import to_urdf
-
         text = to_urdf(robot)
     else:
         raise UserError(f"--format: unknown format '{fmt}'; use mjcf or urdf")

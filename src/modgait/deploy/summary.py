@@ -1,0 +1,57 @@
+"""DeploySummary: what a deployment (or dry run) did; filled by the streamer and the deploy session."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+
+@dataclass
+class DeploySummary:
+    """What a deployment (or dry run) did."""
+
+    ok: bool = False
+    dry_run: bool = False
+    legs: list[int] = field(default_factory=list)
+    ports: dict[int, str] = field(default_factory=dict)
+    samples: int = 0
+    samples_sent: int = 0
+    frames_encoded: int = 0
+    bytes_encoded: int = 0
+    frames_sent: int = 0  # every frame written, retransmissions and ESTOPs included
+    bytes_sent: int = 0
+    retransmissions: int = 0
+    timeouts: int = 0
+    acks: int = 0
+    duplicate_acks: int = 0  # ACKs saying "already applied" (the first ACK was lost)
+    stale_replies: int = 0  # replies for frames no longer pending
+    nacks: int = 0
+    crc_errors: int = 0  # corrupted replies seen by the host decoders
+    clamped: int = 0  # targets clamped to limits.position_rad (or the wire range)
+    late_samples: int = 0  # samples sent more than one period behind schedule (realtime only)
+    planned_duration_s: float = 0.0
+    duration_s: float = 0.0
+    estopped: bool = False
+    estop_confirmed: list[int] = field(default_factory=list)
+    error: str | None = None
+    warnings: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict."""
+        return asdict(self)
+
+    def describe(self) -> str:
+        """One-line human summary."""
+        status = "ok" if self.ok else f"FAILED: {self.error}"
+        if self.dry_run:
+            return (
+                f"dry run {status}: legs {self.legs}, {self.samples} samples, {self.frames_encoded} frames "
+                f"({self.bytes_encoded} bytes) encoded, {self.clamped} targets clamped, "
+                f"planned duration {self.planned_duration_s:.3f} s"
+            )
+        return (
+            f"deploy {status}: legs {self.legs}, {self.samples_sent}/{self.samples} samples, "
+            f"{self.frames_sent} frames, {self.retransmissions} retransmissions, {self.acks} acks "
+            f"({self.duplicate_acks} duplicate), {self.nacks} nacks, {self.crc_errors} crc errors, "
+            f"{self.clamped} clamped, {self.duration_s:.3f} s" + (", EMERGENCY STOP" if self.estopped else "")
+        )

@@ -1,0 +1,76 @@
+"""The one Pareto-set figure (matplotlib, Agg): a run folder's pareto.png and the report's static pareto3d figure."""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+import pandas as pd
+
+from modgait.objectives.table import label
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+OK_COLOR, FAIL_COLOR, KNEE_COLOR = "#2a9d3f", "#d1495b", "#1f3fbf"
+Colouring = Literal["generation", "success"]
+
+
+def pareto_figure(pareto: pd.DataFrame, objectives: Sequence[str], *, feasible: pd.DataFrame | None = None,
+                  colour: Colouring = "generation", knee_eval_id: int | None = None, title: str = "") -> Figure:
+    """The Pareto set over `objectives` in natural values: 3-D for three objectives, 2-D (with the front) for two.
+
+    `feasible` (every feasible evaluation) is drawn grey behind the set; `colour` is the generation each
+    solution was found in (with a colour bar) or its success (green / red); `knee_eval_id` is marked by a star.
+    Axis labels come from the objective table (objectives/table.py).
+    """
+    # deferred: matplotlib is slow to import
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7.0, 5.6), dpi=110)
+    FigureCanvasAgg(fig)
+    three = len(objectives) == 3
+    cols = list(objectives[:3] if three else objectives[:2])
+    ax: Any = fig.add_subplot(projection="3d") if three else fig.add_subplot()
+
+    def coords(d: pd.DataFrame) -> list[pd.Series]:
+        return [d[c] for c in cols]
+
+    if feasible is not None:
+        ax.scatter(*coords(feasible), s=5 if three else 6, c="0.75", alpha=0.5 if three else 0.6,
+                   label="feasible evaluations")
+    if not three:
+        order = np.argsort(pareto[cols[0]].to_numpy())
+        ax.plot(pareto[cols[0]].to_numpy()[order], pareto[cols[1]].to_numpy()[order], "-", c="0.4", lw=0.8)
+    depth: dict[str, Any] = {"depthshade": False} if three else {"zorder": 3}
+    if colour == "generation":
+        sc = ax.scatter(*coords(pareto), s=22, c=pareto["generation"], cmap="viridis", label="Pareto set", **depth)
+        if len(pareto):
+            fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.14 if three else 0.03, label="generation found")
+    else:
+        ok = pareto["success"].astype(bool).to_numpy()
+        for mask, color, name in ((ok, OK_COLOR, "successful"), (~ok, FAIL_COLOR, "failed")):
+            if mask.any():
+                ax.scatter(*coords(pareto[mask]), s=22, c=color, label=f"{name} ({int(mask.sum())})", **depth)
+    if knee_eval_id is not None and (pareto["eval_id"] == knee_eval_id).any():
+        ax.scatter(*coords(pareto[pareto["eval_id"] == knee_eval_id]), marker="*", s=160, c=KNEE_COLOR,
+                   label="knee", **depth)
+    if three:
+        ax.set_zlabel(label(cols[2]))
+    else:
+        ax.grid(alpha=0.3)
+    ax.set_xlabel(label(cols[0]))
+    ax.set_ylabel(label(cols[1]))
+    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title(title, fontsize=9)
+    return fig
+
+
+def figure_bytes(fig: Figure, fmt: str = "png", **savefig: Any) -> bytes:
+    """The figure encoded as `fmt` (png, pdf, svg, ...), for an atomic write."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format=fmt, **savefig)
+    return buf.getvalue()

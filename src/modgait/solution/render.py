@@ -1,0 +1,62 @@
+"""Video of one gait: re-simulate it on MuJoCo and render it to an mp4 / gif (``modgait render``).
+
+The stepping, frames, camera and writers are ``modgait.sim.render``'s; this module picks the time layout,
+plans the targets and scores the re-simulated window with the problem's Evaluator.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from modgait.core.errors import UserError
+from modgait.gait.generator import Schedule
+from modgait.problem.evaluator import Evaluator, cached_evaluator
+from modgait.sim.mujoco_backend import MujocoBackend
+from modgait.sim.render import VideoSettings, parse_size, render_video, video_format
+from modgait.solution.source import SolutionSource, summary_metrics
+
+
+def mujoco_backend(ev: Evaluator) -> MujocoBackend:
+    """The MuJoCo backend of the problem (rendering is MuJoCo's even when the problem's engine is not)."""
+    backend = ev.backend if ev.cfg.engine == "mujoco" else None
+    if isinstance(backend, MujocoBackend):
+        return backend
+    return MujocoBackend(ev.robot, ev.cfg.terrain, ev.cfg.sim, ev.q_stand)
+
+
+def render_solution(src: SolutionSource, out: Path, seconds: float | None = None, fps: float = 30.0,
+                    size: str = "640x480", overlay: bool = True, azimuth_deg: float = 110.0,
+                    elevation_deg: float = -20.0, distance_m: float | None = None) -> dict[str, Any]:
+    """Render the gait to an mp4 / gif; `seconds` defaults to the evaluation (settle + ramp + walking window).
+
+    Returns a summary with the frame count and the objectives of the re-simulated walking window (equal to
+    the evaluation's when `seconds` is the evaluation's duration).
+    """
+    fmt = video_format(out)
+    width, height = parse_size(size, fmt)
+    if not (np.isfinite(fps) and 0 < fps <= 240):
+        raise UserError(f"--fps: {fps:g} must be in (0, 240]")
+    ev = cached_evaluator(src.cfg)
+    sched = ev.schedule(src.x)
+    s = src.cfg.sim
+    if seconds is not None:
+        if not (np.isfinite(seconds) and 0 < seconds <= 600):
+            raise UserError(f"--seconds: {seconds:g} must be in (0, 600]")
+        sched = Schedule(s.dt, s.settle_s, s.ramp_s, max(seconds - s.settle_s - s.ramp_s, 0.0))
+    duration = min(seconds, sched.n_steps * s.dt) if seconds is not None else sched.n_steps * s.dt
+    n_frames = max(1, int(round(duration * fps)))
+    plan = ev.plan(src.x, sched)
+    settings = VideoSettings(width=width, height=height, fps=fps, overlay=overlay, azimuth_deg=azimuth_deg,
+                             elevation_deg=elevation_deg, distance_m=distance_m)
+    rec = render_video(mujoco_backend(ev), plan.q_target, sched.walk_start, Path(out), settings, n_frames,
+                       ev.geometry.weight_n)
+    summary: dict[str, Any] = {"path": str(rec.path), "format": rec.fmt, "frames": rec.frames, "fps": fps,
+                               "width": width, "height": height, "seconds": duration,
+                               "gl": os.environ.get("MUJOCO_GL", ""), "source": src.origin}
+    if rec.trace.n_steps - rec.trace.walk_start >= 2:
+        summary["metrics"] = summary_metrics(ev.score(rec.trace, plan.timing.period_s, plan.clamped).to_dict())
+    return summary

@@ -1,0 +1,95 @@
+"""Synthetic data for tests and demos: a front in the run store's columns, a sine trajectory file."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+
+from modgait.core.trajectory_file import Limits, Trajectory
+from modgait.gait.params import variable_names
+
+
+def synthetic_front(n: int = 40, n_legs: int = 6, seed: int = 0, load_offset: float = 0.0,
+                    success_rate: float = 0.7) -> pd.DataFrame:
+    """A plausible three-objective trade-off surface with decision variables and every metric column."""
+    rng = np.random.default_rng(seed)
+    u = rng.dirichlet(np.ones(3), size=n)
+    speed = 0.1 + 0.5 * u[:, 0]
+    stability = -0.1 + 0.6 * u[:, 1]
+    load = 1.2 + load_offset + 0.8 * (1 - u[:, 2])
+    names = variable_names(n_legs)
+    x = np.column_stack([rng.uniform(0.05, 0.30, (n, n_legs)), rng.uniform(0.01, 0.15, (n, n_legs)),
+                         rng.uniform(0.10, 0.50, n), rng.uniform(0.67, 0.85, n)])
+    df = pd.DataFrame(x, columns=names)
+    df.insert(0, "eval_id", np.arange(100, 100 + n))
+    df["generation"] = 10
+    df["index"] = np.arange(n)
+    df["status"] = "ok"
+    df["feasible"] = True
+    df["speed"], df["stability"], df["load"] = speed, stability, load
+    df["torque_violation"] = -rng.uniform(0.1, 0.5, n)
+    df["success"] = rng.uniform(size=n) < success_rate
+    df["fell"] = ~df["success"]
+    df["peak_load"] = load * rng.uniform(1.3, 1.8, n)
+    df["max_torque_nm"] = rng.uniform(4, 11, n)
+    df["distance_x_m"] = speed * 0.15 * 8.0
+    df["distance_y_m"] = rng.normal(0, 0.01, n)
+    df["duration_s"] = 8.0
+    df["clamped_targets"] = 0
+    df["max_connector_force_n"] = 20 * df["peak_load"]
+    df["max_bending_moment_nm"] = rng.uniform(2, 6, n)
+    df["wall_s"] = 0.1
+    df["metrics_json"] = [json.dumps({"fell_reason": ""}) for _ in range(n)]
+    return df
+
+
+def synthetic_trajectory(
+    *,
+    n_legs: int = 6,
+    joints_per_leg: int = 3,
+    rate_hz: float = 100.0,
+    n_samples: int = 50,
+    amplitude_rad: float = 0.3,
+    fell: bool = False,
+    torque_violation: float = -0.2,
+) -> Trajectory:
+    """A small valid sinusoidal trajectory (for dry runs, demos and tests; not a real gait)."""
+    n_joints = n_legs * joints_per_leg
+    t = np.arange(n_samples) / rate_hz
+    period = 1.0
+    phases = [0.0 if leg % 2 == 0 else 0.5 for leg in range(n_legs)]
+    q = np.zeros((n_samples, n_joints))
+    for leg in range(n_legs):
+        for j in range(joints_per_leg):
+            c = leg * joints_per_leg + j
+            q[:, c] = amplitude_rad * np.sin(2 * np.pi * (t / period + phases[leg]) + j)
+    names = [f"leg{leg + 1}_j{j + 1}" for leg in range(n_legs) for j in range(joints_per_leg)]
+    return Trajectory(
+        robot="synthetic",
+        gait="sine",
+        terrain="flat",
+        n_legs=n_legs,
+        joints_per_leg=joints_per_leg,
+        joint_names=names,
+        joint_leg=[leg + 1 for leg in range(n_legs) for _ in range(joints_per_leg)],
+        rate_hz=rate_hz,
+        period_s=period,
+        duty_factor=0.6,
+        phases=phases,
+        cycles=max(1, int(n_samples / rate_hz / period)),
+        limits=Limits(
+            position_rad=np.tile([-1.5, 1.5], (n_joints, 1)),
+            velocity_rad_s=30.0,
+            torque_nm=12.0,
+            kp=40.0,
+            kd=1.0,
+        ),
+        objectives={"speed": 0.1, "stability": 0.5, "load": 0.2},
+        constraint={"torque_violation": torque_violation},
+        fell=fell,
+        success=not fell,
+        t_s=t,
+        q_rad=q,
+    )

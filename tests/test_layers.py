@@ -1,0 +1,64 @@
+"""Structure: no import cycle between modgait's modules, and function-local imports only where they defer one."""
+
+from __future__ import annotations
+
+import ast
+import importlib
+import importlib.util
+import re
+from pathlib import Path
+
+import grimp
+
+import modgait
+
+SRC = Path(modgait.__file__).parent
+DEFERRED = re.compile(r"#\s*deferred:\s*\S")
+
+
+def test_no_import_cycle_between_modules() -> None:
+    g = grimp.build_graph("modgait")  # every import statement, function-local ones included
+    cycles = []
+    for m in sorted(g.modules):
+        for n in sorted(g.find_modules_directly_imported_by(m)):
+            if n.startswith("modgait") and g.chain_exists(importer=n, imported=m):
+                cycles.append(" -> ".join([m, *g.find_shortest_chain(importer=n, imported=m)]))
+    assert cycles == []
+
+
+def _local_imports(path: Path) -> list[tuple[int, str]]:
+    """(line, text) of every import inside a function whose block lacks a '# deferred: reason' comment."""
+    text = path.read_text()
+    lines = text.splitlines()
+    bad = []
+    for node in ast.walk(ast.parse(text)):
+        if not isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+            continue
+        for stmt in ast.walk(node):
+            if isinstance(stmt, ast.Import | ast.ImportFrom):
+                k = stmt.lineno - 1
+                while k > 0 and lines[k - 1].lstrip().startswith(("import ", "from ")):
+                    k -= 1  # the reason stands on the first import of a block
+                block = lines[max(0, k - 1):stmt.end_lineno]
+                if not any(DEFERRED.search(s) for s in block):
+                    bad.append((stmt.lineno, lines[stmt.lineno - 1].strip()))
+    return bad
+
+
+def test_function_local_imports_say_what_they_defer() -> None:
+    bad = [f"{p.relative_to(SRC)}:{n}: {s}" for p in sorted(SRC.rglob("*.py")) for n, s in _local_imports(p)]
+    assert bad == []
+
+
+def test_every_package_declares_its_public_names() -> None:
+    missing = [str(p.relative_to(SRC)) for p in sorted(SRC.rglob("__init__.py")) if "__all__" not in p.read_text()]
+    assert missing == []
+    unknown = []
+    for init in sorted(SRC.rglob("__init__.py")):
+        name = ".".join(("modgait", *init.parent.relative_to(SRC).parts))
+        pkg = importlib.import_module(name)
+        for entry in pkg.__all__:
+            if not hasattr(pkg, entry) and importlib.util.find_spec(f"{name}.{entry}") is None:
+                unknown.append(f"{name}.{entry}")
+    assert unknown == []
+    assert (SRC / "py.typed").is_file()
