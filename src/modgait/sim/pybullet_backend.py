@@ -26,6 +26,7 @@ from collections.abc import Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -33,6 +34,7 @@ import pybullet as pb
 from numpy.typing import NDArray
 from pybullet_utils.bullet_client import BulletClient
 
+from modgait.core.atomic import atomic_write_text
 from modgait.robot.multibody import MultiBody
 from modgait.sim.base import Backend, Consumer, SimSettings
 from modgait.sim.mjcf import foot_friction, front_foot_x
@@ -162,8 +164,7 @@ class PybulletSim:
         _OPEN.add(self)
         self._dir = tempfile.TemporaryDirectory(prefix="modgait-pb-")
         self.urdf_path = os.path.join(self._dir.name, f"{robot.name}.urdf")
-        with open(self.urdf_path, "w", encoding="utf-8") as fh:
-            fh.write(to_urdf(robot))
+        atomic_write_text(Path(self.urdf_path), to_urdf(robot))
         self.kin = Kinematics(robot)
         self.kp, self.kd = robot.gains()
         self.limit = robot.torque_limits()

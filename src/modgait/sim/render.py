@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
 
+from modgait.core.atomic import atomic_path
 from modgait.core.errors import UserError
 from modgait.sim.mujoco_backend import MujocoBackend
 from modgait.sim.trace import Trace
@@ -293,25 +294,17 @@ def render_video(backend: MujocoBackend, q_target: NDArray[np.float64], walk_sta
         raise UserError(f"render: {n_frames} frames; use --seconds x --fps between 1 and {MAX_FRAMES} frames")
     trace, states = step_simulation(backend, q_target, walk_start)
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.stem}.{os.getpid()}.tmp{out.suffix}")
-    writer = _Writer(tmp, fmt, settings.fps)
+    with atomic_path(out) as tmp:
+        writer = _Writer(tmp, fmt, settings.fps)
+        bar = tqdm(total=n_frames, desc="render", unit="frame", disable=None, leave=False)  # on a terminal only
 
-    bar = tqdm(total=n_frames, desc="render", unit="frame", disable=None, leave=False)  # shown on a terminal only
+        def sink(frame: NDArray[np.uint8]) -> None:
+            writer.append(frame)
+            bar.update(1)
 
-    def sink(frame: NDArray[np.uint8]) -> None:
-        writer.append(frame)
-        bar.update(1)
-
-    try:
-        n = render_frames(backend, trace, states, n_frames, settings, weight_n, sink)
-        bar.close()
-        writer.close()
-        os.replace(tmp, out)
-    except BaseException:
         try:
-            writer.close()
+            n = render_frames(backend, trace, states, n_frames, settings, weight_n, sink)
         finally:
-            tmp.unlink(missing_ok=True)
-        raise
+            bar.close()
+            writer.close()
     return Recording(out, n, trace, fmt)

@@ -20,7 +20,9 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 from numpy.typing import NDArray
 
+from modgait.core.atomic import atomic_write_bytes
 from modgait.core.errors import UserError
+from modgait.optimize.figure import figure_bytes
 from modgait.problem.evaluator import cached_evaluator
 from modgait.sim.trace import Trace
 from modgait.solution.source import SolutionSource, summary_metrics
@@ -150,10 +152,7 @@ def plot_gait(trace: Trace, planned_swing: NDArray[np.bool_], leg_names: list[st
     plan_rows = [height_px - float(to_px((t0, n_legs - 1 - i + 0.22))[1]) for i in range(n_legs)]
     contact_rows = [height_px - float(to_px((t0, n_legs - 1 - i - 0.22))[1]) for i in range(n_legs)]
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
-    fig.savefig(tmp, format=fmt, dpi=dpi)
-    tmp.replace(out)
+    atomic_write_bytes(out, figure_bytes(fig, fmt, dpi=dpi))
     return GaitDiagram(out, labels, (t0, t1), [float(v) for v in plan_stance.mean(0)],
                        [float(v) for v in contact.mean(0)], width_px, height_px, x_px, plan_rows, contact_rows)
 

@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import json
-import os
 import sqlite3
-import tempfile
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -16,6 +14,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
+from modgait.core.atomic import atomic_path
 from modgait.core.errors import UserError
 from modgait.core.jsonsafe import dumps, json_safe
 from modgait.gait.params import variable_names
@@ -47,12 +46,6 @@ class Solution:
         """The decision vector by variable name (L1..Ln, V1..Vn, H, beta)."""
         names = list(names) if names is not None else variable_names((self.x.size - 2) // 2)
         return dict(zip(names, [float(v) for v in self.x], strict=True))
-
-
-def _ordinary_mode() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
 
 
 def run_file(path: Path) -> Path:
@@ -209,28 +202,27 @@ class RunWriter(RunStore):
         run_dir = Path(run_dir)
         run_dir.mkdir(parents=True, exist_ok=True)
         target = run_dir / RUN_FILE
-        fd, tmp = tempfile.mkstemp(dir=run_dir, prefix=f".{RUN_FILE}.", suffix=".tmp")
-        os.close(fd)
+        tmp = None
         try:
-            conn = sqlite3.connect(tmp, isolation_level=None)
-            conn.execute("PRAGMA journal_mode = WAL")
-            create_schema(conn, variables)  # executescript commits on its own
-            conn.execute("BEGIN")
-            now = datetime.now(UTC).isoformat(timespec="seconds")
-            items = {"schema_version": SCHEMA_VERSION, "problem": problem, "optimize": optimize,
-                     "meta": {**meta, "created": meta.get("created", now)}, "variables": list(variables),
-                     "state": "running"}
-            conn.executemany("INSERT INTO run (key, value) VALUES (?, ?)", [(k, dumps(v)) for k, v in items.items()])
-            conn.execute("COMMIT")
-            conn.close()  # the last connection checkpoints the WAL into the file
-            if target.exists():
-                raise UserError(f"--out: {run_dir} already holds a run")
-            os.chmod(tmp, _ordinary_mode())  # mkstemp makes 0600
-            os.replace(tmp, target)
+            with atomic_path(target) as tmp:
+                conn = sqlite3.connect(tmp, isolation_level=None)
+                conn.execute("PRAGMA journal_mode = WAL")
+                create_schema(conn, variables)  # executescript commits on its own
+                conn.execute("BEGIN")
+                now = datetime.now(UTC).isoformat(timespec="seconds")
+                items = {"schema_version": SCHEMA_VERSION, "problem": problem, "optimize": optimize,
+                         "meta": {**meta, "created": meta.get("created", now)}, "variables": list(variables),
+                         "state": "running"}
+                conn.executemany("INSERT INTO run (key, value) VALUES (?, ?)",
+                                 [(k, dumps(v)) for k, v in items.items()])
+                conn.execute("COMMIT")
+                conn.close()  # the last connection checkpoints the WAL into the file
+                if target.exists():
+                    raise UserError(f"--out: {run_dir} already holds a run")
         except BaseException:
-            Path(tmp).unlink(missing_ok=True)
             for suffix in ("-wal", "-shm"):
-                Path(tmp + suffix).unlink(missing_ok=True)
+                if tmp is not None:
+                    Path(str(tmp) + suffix).unlink(missing_ok=True)
             raise
         return cls(target)
 

@@ -16,6 +16,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from modgait.core.atomic import atomic_write_text
+
 CHROMIUM_PATHS = ("/usr/bin/chromium", "/usr/bin/chromium-browser", "/usr/bin/google-chrome")
 
 PROBE = r"""
@@ -76,7 +78,7 @@ def probe_report(page: str, workdir: Path, trace: int = 0, point: int = 0,
     probe = (PROBE.replace("__TRACE__", str(int(trace))).replace("__POINT__", str(int(point)))
              .replace("__REQS__", json.dumps(list(requests))))
     path = workdir / "probe.html"
-    path.write_text(page.replace("</body>", probe + "</body>"), encoding="utf-8")
+    atomic_write_text(path, page.replace("</body>", probe + "</body>"))
     cmd = [chromium, "--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
            "--enable-unsafe-swiftshader", "--no-first-run", "--disable-extensions",
            f"--user-data-dir={workdir / 'chromium-profile'}", "--virtual-time-budget=20000", "--dump-dom",

@@ -26,10 +26,12 @@ import threading
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
+from pathlib import Path
 from typing import Any
 
 import serial
 
+from modgait.core.atomic import atomic_write_text
 from modgait.deploy.cybergear import CyberGearBus
 from modgait.deploy.ports import BytePort
 from modgait.deploy.protocol import (
@@ -479,8 +481,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if a.report == "-":
             print(text, flush=True)
         else:
-            with open(a.report, "w", encoding="utf-8") as fh:
-                fh.write(text)
+            atomic_write_text(Path(a.report), text)
     return 0 if ctl.estopped else 1
 
 
