@@ -16,8 +16,11 @@ from numpy.typing import NDArray
 from modgait.robot.multibody import MultiBody
 from modgait.sim.base import Backend, Consumer, SimSettings
 from modgait.sim.mjcf import to_mjcf
+from modgait.sim.mujoco_log import route_mujoco_warnings
 from modgait.sim.trace import Trace, nan_trace
 from modgait.terrain.terrain import TerrainConfig
+
+route_mujoco_warnings()  # before the first model is compiled (XML warnings)
 
 _DROP_M = 0.002  # start this far above the ground so no contact starts penetrated
 _JUMP_RAD = 0.5  # a joint moving more than this in one control step means the engine reset/diverged
