@@ -10,6 +10,7 @@ import typer
 
 from modgait.cli.app import app
 from modgait.cli.options import MEDIA_FLAGS, NO_PROBLEM, JsonOpt, ProblemOptions, problem_from_options, problem_options
+from modgait.core.errors import UserError
 
 if TYPE_CHECKING:
     from modgait.solution.source import SolutionSource
@@ -66,6 +67,30 @@ def render(
         print("  " + _objectives_line(res["metrics"]))
 
 
+@app.command("export-mcap")
+@problem_options(*MEDIA_FLAGS)
+def export_mcap(
+    run: RunArg = None, solution: SolutionOpt = None, problem: ProblemOptions = NO_PROBLEM,
+    params: ParamsOpt = None, set_: SetOpt = None,
+    out: Annotated[Path, typer.Option("-o", "--out", help="MCAP file (.mcap)")] = Path("gait.mcap"),
+    seconds: Annotated[float | None, typer.Option("--seconds", help="simulated length (default: the evaluation)")]
+    = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Write one simulated evaluation as MCAP for Foxglove: link transforms, joints, wrenches, feet, CoM, polygon."""
+    from modgait.solution.mcap_export import export_mcap as write  # deferred: mujoco, foxglove-sdk
+
+    src = _source(run, solution, params, set_, problem)
+    res = write(src, out, seconds)
+    if json_out:
+        print(json.dumps(res))
+        return
+    print(f"wrote {res['path']} ({res['samples']} samples at {res['control_hz']:g} Hz on {len(res['topics'])} "
+          f"topics: {', '.join(res['topics'])})")
+    if res["metrics"]:
+        print("  " + _objectives_line(res["metrics"]))
+
+
 @app.command("plot-gait")
 @problem_options(*MEDIA_FLAGS)
 def plot_gait(
@@ -97,8 +122,9 @@ def export_trajectory(
     rate: Annotated[float, typer.Option("--rate", help="sample rate (Hz)")] = 240.0,
     cycles: Annotated[int | None, typer.Option("--cycles", help="gait cycles (default: the evaluated ones)")]
     = None,
-    out: Annotated[Path, typer.Option("-o", "--out", help="trajectory file: .json, or .csv (+ .meta.json)")]
-    = Path("trajectory.json"),
+    out: Annotated[Path | None, typer.Option("-o", "--out", help="trajectory file: .json, or .csv (+ .meta.json); "
+                                             "a folder for ros2bag")] = None,
+    fmt: Annotated[str | None, typer.Option("--format", help="json | csv | ros2bag (default: from -o)")] = None,
     check: Annotated[bool, typer.Option("--check", help="replay the written file and compare objectives")]
     = False,
     json_out: JsonOpt = False,
@@ -106,8 +132,19 @@ def export_trajectory(
     """Export per-leg, per-joint target angles at --rate Hz with the metadata a controller needs."""
     from modgait.solution.trajectory import export_solution  # deferred: pandas (the run store)
 
+    if fmt not in (None, "json", "csv", "ros2bag"):
+        raise UserError(f"--format: unknown trajectory format '{fmt}'; use json, csv or ros2bag")
+    if fmt == "ros2bag" and check:
+        raise UserError("--check: replays a .json or .csv file; export one beside the bag to check it")
+    if fmt in ("json", "csv") and out is not None and out.suffix.lower() != f".{fmt}":
+        raise UserError(f"-o: '{out}' does not end in .{fmt} (--format {fmt})")
     src = _source(run, solution, params, set_, problem)
-    res = export_solution(src, out, rate, cycles, check)
+    if fmt == "ros2bag":
+        from modgait.solution.ros2bag import export_ros2bag  # deferred: rosbags
+
+        res = export_ros2bag(src, out or Path("trajectory_bag"), rate, cycles)
+    else:
+        res = export_solution(src, out or Path(f"trajectory.{fmt or 'json'}"), rate, cycles, check)
     if json_out:
         print(json.dumps(res))
     else:

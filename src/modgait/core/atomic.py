@@ -9,6 +9,7 @@ itself rather than the file it points to. Readers see the old file or the new on
 from __future__ import annotations
 
 import os
+import shutil
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -58,6 +59,27 @@ def atomic_path(path: Path | str) -> Iterator[Path]:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+    _fsync_dir(path.parent)
+
+
+@contextmanager
+def atomic_dir(path: Path | str) -> Iterator[Path]:
+    """Yield a not-yet-existing path in a fresh temporary folder beside ``path`` for a writer that makes a folder.
+
+    When the block ends, the folder it made takes the place of ``path`` (an earlier folder there is moved aside
+    first, then removed); on an exception everything temporary is removed and ``path`` is left as it was.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    work = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"))
+    try:
+        tmp = work / path.name
+        yield tmp
+        if path.exists():
+            os.rename(path, work / f"{path.name}.old")
+        os.rename(tmp, path)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
     _fsync_dir(path.parent)
 
 
