@@ -102,3 +102,42 @@ def test_resume_and_export(run_dir: Path, tmp_path: Path, monkeypatch: pytest.Mo
     assert code == 2 and "use parquet or csv" in err
     code, _, err = _cli(monkeypatch, capsys, "resume", str(tmp_path / "nope"))
     assert code == 2 and "no run at" in err
+
+
+def test_result_ends_with_next_commands_on_the_knee(run_dir: Path, monkeypatch: pytest.MonkeyPatch,
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    from modgait.optimize.knee import knee_index
+
+    code, out, _ = _cli(monkeypatch, capsys, "optimize", *TINY, "--out", str(run_dir))  # a finished run: reprinted
+    assert code == 0
+    with RunStore(run_dir) as st:
+        par = st.pareto()
+    knee = int(par.iloc[knee_index(par)]["eval_id"])
+    lines = out.splitlines()
+    start = lines.index(f"next, on the knee point (eval {knee}):")
+    cmds = [ln.strip() for ln in lines[start + 1:]]
+    assert f"modgait render {run_dir} --solution {knee} -o gait.mp4" in cmds
+    assert f"modgait export-trajectory {run_dir} --solution {knee} -o traj.json --check" in cmds
+    assert f"modgait report {run_dir}" in cmds
+
+
+def test_pareto_png_has_the_projections_and_the_knee() -> None:
+    from modgait.optimize.figure import pareto_figure
+    from modgait.optimize.knee import knee_index
+    from modgait.testing.synthetic import synthetic_front
+
+    df = synthetic_front(25)
+    knee = int(df.iloc[knee_index(df)]["eval_id"])
+    fig = pareto_figure(df, ("speed", "stability", "load"), feasible=df, knee_eval_id=knee, projections=True)
+    flat = [a for a in fig.axes if a.name == "rectilinear" and a.get_xlabel()]
+    pairs = {(a.get_xlabel().split(" ")[0], a.get_ylabel().split(" ")[0]) for a in flat}
+    assert pairs == {("f_speed", "f_stability"), ("f_speed", "f_load"), ("f_stability", "f_load")}
+    assert sum(a.name == "3d" for a in fig.axes) == 1
+    for a in flat:  # the knee star sits at the knee's coordinates in every projection
+        star = [c for c in a.collections if c.get_label() == f"knee (eval {knee})"]
+        assert len(star) == 1
+        x, y = star[0].get_offsets()[0]
+        row = df[df["eval_id"] == knee].iloc[0]
+        cols = {"f_speed": "speed", "f_stability": "stability", "f_load": "load"}
+        xl, yl = a.get_xlabel().split(" ")[0], a.get_ylabel().split(" ")[0]
+        assert (x, y) == (row[cols[xl]], row[cols[yl]])

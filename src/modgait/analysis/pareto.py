@@ -30,16 +30,13 @@ from numpy.typing import NDArray
 from modgait.analysis.runs import load_run
 from modgait.core.atomic import atomic_write_text
 from modgait.core.errors import UserError
-from modgait.objectives.table import OBJECTIVES, to_minimised
+from modgait.objectives.table import OBJECTIVES
 from modgait.optimize.algorithm import nondominated
+from modgait.optimize.knee import argmin_tiebreak, minimised, normalised_badness
+from modgait.optimize.knee import knee_index as knee_index  # re-exported: the knee rule is optimize/knee.py's
 from modgait.store.runstore import RunStore
 
 PREFER_CHOICES = ("speed", "stability", "load", "knee")
-
-
-def minimised(df: pd.DataFrame, objectives: Sequence[str] = OBJECTIVES) -> NDArray[np.float64]:
-    """Objective matrix (n, k) in minimisation form (maximised objectives negated, objectives/table.py)."""
-    return to_minimised(df[list(objectives)].to_numpy(dtype=float).reshape(len(df), len(objectives)), objectives)
 
 
 def pareto_subset(df: pd.DataFrame, objectives: Sequence[str] = OBJECTIVES,
@@ -51,40 +48,6 @@ def pareto_subset(df: pd.DataFrame, objectives: Sequence[str] = OBJECTIVES,
     if d.empty:
         return d.copy()
     return d.iloc[nondominated(minimised(d, objectives))].copy()
-
-
-def normalised_badness(df: pd.DataFrame, objectives: Sequence[str] = OBJECTIVES,
-                       reference: pd.DataFrame | None = None) -> NDArray[np.float64]:
-    """Min-max normalised objectives of `df` (0 = best, 1 = worst of `reference`, default `df` itself)."""
-    f = minimised(df, objectives)
-    ref = minimised(reference if reference is not None else df, objectives)
-    if ref.shape[0] == 0:
-        return np.zeros_like(f)
-    lo, hi = ref.min(axis=0), ref.max(axis=0)
-    span = hi - lo
-    safe = np.where(span > 0, span, 1.0)
-    out = (f - lo) / safe
-    out[:, span <= 0] = 0.0
-    return np.asarray(out)
-
-
-def knee_index(df: pd.DataFrame, objectives: Sequence[str] = OBJECTIVES) -> int:
-    """Positional index of the knee point: closest to the ideal point after min-max normalisation."""
-    if df.empty:
-        raise UserError("no solutions to choose a knee point from (the Pareto set is empty)")
-    d = np.linalg.norm(normalised_badness(df, objectives), axis=1)
-    return _argmin_tiebreak(d, df)
-
-
-def _argmin_tiebreak(score: NDArray[np.float64], df: pd.DataFrame, second: NDArray[np.float64] | None = None) -> int:
-    """Position of the smallest score; ties (1e-12) by `second`, then by the lowest eval_id."""
-    score = np.round(np.asarray(score, dtype=float), 12)
-    ids = df["eval_id"].to_numpy() if "eval_id" in df.columns else np.arange(len(df))
-    keys: list[NDArray[np.float64] | NDArray[np.int64]] = [ids]
-    if second is not None:
-        keys.append(np.round(np.asarray(second, dtype=float), 12))
-    keys.append(score)
-    return int(np.lexsort(tuple(keys))[0])
 
 
 @dataclass(frozen=True)
@@ -184,13 +147,13 @@ def pick_index(pareto: pd.DataFrame, req: PickRequest) -> int:
     b = bad[pos]
     mode = req.mode()
     if mode == "knee":
-        k = _argmin_tiebreak(np.linalg.norm(b, axis=1), sub)
+        k = argmin_tiebreak(np.linalg.norm(b, axis=1), sub)
     elif mode == "weights":
         w = np.asarray(req.weights, dtype=float)
-        k = _argmin_tiebreak(b @ w / w.sum(), sub)
+        k = argmin_tiebreak(b @ w / w.sum(), sub)
     else:
         j = OBJECTIVES.index(mode)
-        k = _argmin_tiebreak(b[:, j], sub, second=b.sum(axis=1) - b[:, j])
+        k = argmin_tiebreak(b[:, j], sub, second=b.sum(axis=1) - b[:, j])
     return int(pos[k])
 
 

@@ -44,13 +44,18 @@ def _report(summary: Any, json_out: bool) -> None:
     if json_out:
         print(json.dumps(summary.to_json()))
         return
-    from modgait.optimize.artefacts import summary_table  # deferred: pandas
+    from modgait.optimize.artefacts import next_commands, summary_table  # deferred: pandas
     from modgait.store.runstore import RunStore  # deferred: pandas
 
     console = Console()
     with RunStore(summary.run_dir) as st:
         console.print(summary_table(st, summary))
+        knee, cmds = next_commands(st, summary.objectives)
     console.print(f"run: {summary.run_dir}  (run.sqlite, pareto.csv, pareto.png, summary.md)")
+    if cmds:
+        print(f"next, on the knee point (eval {knee}):")
+        for c in cmds:
+            print(f"  {c}")
 
 
 @app.command()

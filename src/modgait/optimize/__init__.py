@@ -7,6 +7,7 @@ __all__ = [
     "callbacks",
     "figure",
     "folder",
+    "knee",
     "progress",
     "records",
     "run",

@@ -1,6 +1,8 @@
-"""Run-folder artefacts: pareto.csv, pareto.png (3-D, or 2-D for two objectives), summary.md; summary table."""
+"""Run-folder artefacts: pareto.csv, pareto.png (3-D and its projections, or 2-D), summary.md; summary table."""
 
 from __future__ import annotations
+
+import shlex
 
 import pandas as pd
 from rich.table import Table
@@ -8,6 +10,7 @@ from rich.table import Table
 from modgait.core.atomic import atomic_write_bytes, atomic_write_text
 from modgait.objectives.table import TABLE
 from modgait.optimize.figure import figure_bytes, pareto_figure
+from modgait.optimize.knee import knee_index
 from modgait.optimize.summary import RunSummary, summarise
 from modgait.store.runstore import RunStore
 
@@ -70,10 +73,27 @@ def summary_table(store: RunStore, s: RunSummary) -> Table:
 
 
 def pareto_png(store: RunStore, objectives: tuple[str, ...]) -> bytes:
-    """A PNG of the Pareto set over all feasible evaluations (3-D for three objectives, 2-D for two)."""
-    fig = pareto_figure(store.pareto(), objectives, feasible=store.evaluations(feasible_only=True),
-                        title=_title(store))
+    """A PNG of the Pareto set over all feasible evaluations, the knee marked: 3-D beside its three pairwise
+    projections for three objectives, 2-D for two."""
+    pareto = store.pareto()
+    knee = int(pareto.iloc[knee_index(pareto, objectives)]["eval_id"]) if len(pareto) else None
+    fig = pareto_figure(pareto, objectives, feasible=store.evaluations(feasible_only=True), title=_title(store),
+                        knee_eval_id=knee, projections=True)
     return figure_bytes(fig, "png")
+
+
+def next_commands(store: RunStore, objectives: tuple[str, ...]) -> tuple[int | None, list[str]]:
+    """The knee point's eval_id and shell commands to try next on this run (None, [] for an empty Pareto set)."""
+    pareto = store.pareto()
+    if not len(pareto):
+        return None, []
+    knee = int(pareto.iloc[knee_index(pareto, objectives)]["eval_id"])
+    run = shlex.quote(str(store.run_dir))
+    return knee, [f"modgait report {run}",
+            f"modgait render {run} --solution {knee} -o gait.mp4",
+            f"modgait export-trajectory {run} --solution {knee} -o traj.json --check",
+            f"modgait export-mcap {run} --solution {knee} -o gait.mcap",
+            f"modgait export-model --robot {shlex.quote(str(store.problem().robot))} --format urdf -o robot.urdf"]
 
 
 def pareto_frame(store: RunStore) -> pd.DataFrame:
