@@ -46,3 +46,71 @@ def test_no_mujoco_log_in_working_directory(tmp_path: Path):
     finally:
         os.chdir(old)
     assert list(tmp_path.iterdir()) == []
+
+
+# ---------------------------------------------------------------- files: UTF-8, JSON, TOML
+QUAD = (Path(__file__).parents[1] / "src/modgait/robot/presets/quadruped.toml").read_text()
+BAD_BYTES = b"\xff\xfe name = 1\n"
+WALK = ("--robot", "quadruped", "--gait", "trot", "--max-walk-s", "0.5")
+
+
+def test_non_utf8_files_name_the_flag(tmp_path: Path):
+    bad = tmp_path / "bad.toml"
+    bad.write_bytes(BAD_BYTES)
+    assert_user_error(cli("evaluate", *WALK, "--params", bad), "--params", "not UTF-8")
+    assert_user_error(cli("evaluate", "--config", bad), "bad.toml", "not UTF-8")
+    assert_user_error(cli("evaluate", "--robot", bad), "bad.toml", "not UTF-8")
+    robot = tmp_path / "r.toml"
+    robot.write_text('catalogue = "bad.toml"\n' + QUAD)
+    assert_user_error(cli("evaluate", "--robot", robot, "--gait", "trot"), "bad.toml", "not UTF-8")
+
+
+def test_params_must_be_numbers_of_the_right_shape(tmp_path: Path):
+    p = tmp_path / "p.json"
+    for text, needle in (('{"L": [[0.1, 0.2]]}', "L must be a number"), ('{"L": "abc"}', '"abc"'),
+                         ('{"L": {}}', "L must be a number"),
+                         ('{"beta": "0.7"}', 'beta must be a number (m, m/s or a fraction), got "0.7"'),
+                         ('{"H": true}', "got true"), ('{"L": [0.1, 0.2]}', "list of 4"),
+                         ('{"V": [0.1, 0.1, "x", 0.1]}', "V3 must be a number")):
+        p.write_text(text)
+        assert_user_error(cli("evaluate", *WALK, "--params", p), needle)
+
+
+def test_config_numbers_are_finite_and_in_range(tmp_path: Path):
+    cfg = tmp_path / "c.toml"
+    for text, needle in (("[sim]\ncontrol_hz = 1e-9\n", "sim.control_hz"),
+                         ("[sim]\ncontrol_hz = 0.5\n", "greater than or equal to 50"),
+                         ("[terrain]\nfriction = nan\n", "finite"), ("[objectives]\ntorque_max_nm = inf\n", "finite")):
+        cfg.write_text(text)
+        assert_user_error(cli("evaluate", *WALK, "--config", cfg), needle)
+
+
+def test_robot_toml_values_are_finite_and_bounded(tmp_path: Path):
+    r = tmp_path / "r.toml"
+    for old, new, needle in (("[0.15, 0.12, 0.0]", "[nan, 0.12, 0.0]", "mount_xyz_m.0: Input should be a finite"),
+                             ("[0.15, 0.12, 0.0]", "[1e308, 0.12, 0.0]", "less than or equal to 5"),
+                             ("foot_reach_m = 0.25", "foot_reach_m = 1e300", "stance.foot_reach_m"),
+                             ('name = "front_right"', 'name = "front_left"', "given to 2 legs")):
+        r.write_text(QUAD.replace(old, new, 1))
+        assert_user_error(cli("evaluate", "--robot", r, "--gait", "trot"), needle)
+    cat = tmp_path / "cat.toml"
+    cat.write_text("[modules.body_quad]\ntype = 'body'\nmass_kg = 1.6\nsize_m = [1e300, 0.2, 0.07]\n")
+    r.write_text('catalogue = "cat.toml"\n' + QUAD)
+    assert_user_error(cli("evaluate", "--robot", r, "--gait", "trot"), "cat.toml", "size_m.0")
+
+
+# ---------------------------------------------------------------- options that would be silently ignored
+def test_ignored_options_are_errors(tmp_path: Path):
+    assert_user_error(cli("evaluate", *WALK, "--phases", "0,0.5,0.5,0"), "--phases", "only the custom gait")
+    assert_user_error(cli("evaluate", *WALK, "--stand", "--set", "H=0.2"), "--set", "--stand")
+    assert_user_error(cli("bench", "--engines", "--engine", "pybullet"), "--engine", "not used by --engines")
+    assert_user_error(cli("bench", "--optimize", "--n", "3"), "--n", "not used by --optimize")
+    assert_user_error(cli("report", tmp_path, "--no-curves", "--samples", "50"), "--samples", "--no-curves")
+
+
+def test_bench_counts_and_durations():
+    assert_user_error(cli("bench", "--n", "0"), "--n", "1 .. 100000")
+    assert_user_error(cli("bench", "--n", "-1"), "--n")
+    assert_user_error(cli("bench", "--n", "2", "--seconds", "-1"), "--seconds", "(0, 120]")
+    assert_user_error(cli("bench", "--n", "2", "--seconds", "nan"), "--seconds")
+    assert_user_error(cli("bench", "--n", "2", "--workers", "-1"), "--workers")

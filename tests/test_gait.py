@@ -114,7 +114,7 @@ def test_parse_params_scalars_lists_and_errors(tmp_path):
     f.write_text('{"L": [0.1, 0.2, 0.3, 0.1], "duty": 0.55}')
     assert parse_params(4, base, None, f)[:4].tolist() == [0.1, 0.2, 0.3, 0.1]
     f.write_text("{not json")
-    with pytest.raises(UserError, match="cannot parse"):
+    with pytest.raises(UserError, match="not valid JSON"):
         parse_params(4, base, None, f)
     with pytest.raises(UserError, match="unknown variable"):
         parse_params(4, base, "Q=1")

@@ -23,6 +23,7 @@ import pandas as pd
 from modgait.analysis.regression import regress_load
 from modgait.core.atomic import atomic_write_text
 from modgait.core.errors import UserError
+from modgait.core.validation import read_json
 
 LEG_ROBOTS: dict[int, str] = {4: "quadruped", 6: "hexapod"}
 LEG_GAITS: dict[int, tuple[str, ...]] = {4: ("trot",), 6: ("wave", "tetrapod", "tripod")}
@@ -115,10 +116,9 @@ def read_manifest(out: Path) -> dict[str, Any] | None:
     p = Path(out) / MANIFEST
     if not p.exists():
         return None
-    try:
-        data: dict[str, Any] = json.loads(p.read_text())
-    except json.JSONDecodeError as exc:
-        raise UserError(f"matrix: {p} is not valid JSON ({exc}); delete it to start over") from None
+    data = read_json(p, "matrix manifest")
+    if not isinstance(data, dict):
+        raise UserError(f"matrix manifest: {p} is not a JSON object; delete it to start over")
     return data
 
 

@@ -26,6 +26,7 @@ from modgait.analysis.runs import load_run
 from modgait.core.atomic import atomic_write_text
 from modgait.core.errors import UserError
 from modgait.core.jsonsafe import json_safe
+from modgait.core.validation import read_json
 from modgait.objectives.table import OBJECTIVES
 from modgait.robot.assembly import build_robot
 from modgait.solution.curves import solution_curves
@@ -199,17 +200,18 @@ def write_html(path: Any, page: str) -> None:
 def find_compare(run_dir: Any, explicit: Any = None) -> dict[str, Any] | None:
     """The compare.json to show: the given one, else one in the run folder or its parent (compare's layout)."""
     if explicit is not None:
-        p = Path(explicit)
-        if not p.is_file():
-            raise UserError(f"--compare: no file {p} (write one with modgait compare)")
-        return dict(json.loads(p.read_text()))
+        data = read_json(Path(explicit), "--compare")
+        if not isinstance(data, dict):
+            raise UserError(f"--compare: {explicit} must hold a JSON object (the compare.json of modgait compare)")
+        return data
     run_dir = Path(run_dir)
     for p in (run_dir / "compare.json", run_dir.parent / "compare.json"):
         if p.is_file():
             try:
-                return dict(json.loads(p.read_text()))
-            except json.JSONDecodeError:
-                return None
+                found = read_json(p)
+            except UserError:
+                return None  # only a file that happens to lie next to the run: a bad one is not shown
+            return found if isinstance(found, dict) else None
     return None
 
 

@@ -125,16 +125,21 @@ def report(
     run: RunArg,
     out: Annotated[Path | None, typer.Option("--out", help="HTML file (default RUN/report.html)")] = None,
     no_curves: Annotated[bool, typer.Option("--no-curves", help="skip re-simulating the Pareto set")] = False,
-    samples: Annotated[int, typer.Option("--samples", help="points per curve", min=10, max=5000)] = 200,
+    samples: Annotated[int | None, typer.Option("--samples", help="points per curve (default 200)", min=10,
+                                                max=5000)] = None,
     compare_json: Annotated[Path | None, typer.Option("--compare", help="compare.json to show (default: "
                                                                       "found next to the run)")] = None,
-    workers: Annotated[int, typer.Option("--workers", help="threads for the re-simulation (0 = all cores)")] = 0,
+    workers: Annotated[int | None, typer.Option("--workers", help="threads for the re-simulation (0 = all cores)",
+                                                min=0, max=4096)] = None,
 ) -> None:
     """One self-contained HTML report (interactive 3-D Pareto front, picking, curves) plus static figures."""
     from modgait.analysis.report import write_report  # deferred: pandas, pymoo
 
-    files = write_report(run, out, curves=not no_curves, n_samples=samples, compare_path=compare_json,
-                         n_workers=workers)
+    ignored = [f for f, v in (("--samples", samples), ("--workers", workers)) if v is not None]
+    if no_curves and ignored:
+        raise UserError(f"{', '.join(ignored)}: only for the curves, which --no-curves skips; drop one of them")
+    files = write_report(run, out, curves=not no_curves, n_samples=200 if samples is None else samples,
+                         compare_path=compare_json, n_workers=0 if workers is None else workers)
     print("wrote " + ", ".join(str(f) for f in files))
 
 

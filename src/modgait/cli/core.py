@@ -11,6 +11,7 @@ import typer
 from modgait.analysis.tables import print_evaluation
 from modgait.cli.app import app
 from modgait.cli.options import NO_PROBLEM, EngineOpt, JsonOpt, ProblemOptions, problem_from_options, problem_options
+from modgait.core.errors import UserError
 from modgait.problem.evaluator import evaluate_single
 from modgait.solution.model_export import export_model_file
 
@@ -25,6 +26,9 @@ def evaluate(
     json_out: JsonOpt = False,
 ) -> None:
     """Simulate one gait (or a standing trial) and print its objectives and metrics."""
+    if stand and (params or set_):
+        given = ", ".join(f for f, v in (("--params", params), ("--set", set_)) if v)
+        raise UserError(f"{given}: a standing trial (--stand) has no gait parameters; drop {given} or --stand")
     out = evaluate_single(problem_from_options(problem), set_, params, stand)
     if json_out:
         print(json.dumps(out))
@@ -46,8 +50,9 @@ def export_model(
 @app.command()
 def bench(
     json_out: JsonOpt = False,
-    n: Annotated[int, typer.Option("--n", help="gaits in the batch")] = 91,
-    seconds: Annotated[float, typer.Option("--seconds", help="simulated seconds per gait")] = 10.0,
+    n: Annotated[int | None, typer.Option("--n", help="gaits in the batch (default 91)")] = None,
+    seconds: Annotated[float | None, typer.Option("--seconds", help="simulated seconds per gait (default 10)")]
+    = None,
     workers: Annotated[int, typer.Option("--workers", help="threads/processes (0 = all cores)")] = 0,
     engine: EngineOpt = None,
     engines: Annotated[bool, typer.Option("--engines", help="MuJoCo vs PyBullet side by side")] = False,
@@ -56,6 +61,14 @@ def bench(
     """Measure throughput: evaluations/s, steps/s end to end vs raw engine stepping, in one run."""
     from modgait.experiments import bench as b  # deferred: pulls in pymoo (the optimisation benchmark)
 
+    if engines and optimize:
+        raise UserError("--engines, --optimize: choose one benchmark")
+    unused = (("--engine", engine, engines), ("--n", n, optimize), ("--seconds", seconds, optimize))
+    ignored = [f for f, v, off in unused if v is not None and off]
+    if ignored:  # an option the chosen benchmark would silently ignore
+        raise UserError(f"{', '.join(ignored)}: not used by {'--engines' if engines else '--optimize'} "
+                        "(it runs its own fixed workload); drop it")
+    n, seconds = (91 if n is None else n), (10.0 if seconds is None else seconds)
     if engines:
         res = b.bench_engines(n=n, seconds=seconds, workers=workers)
     elif optimize:

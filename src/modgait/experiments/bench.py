@@ -2,22 +2,36 @@
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from typing import Any
 
 import numpy as np
 
+from modgait.core.errors import UserError
 from modgait.optimize.bench import bench_default_optimisation
 from modgait.problem.config import ProblemConfig
 from modgait.problem.evaluator import Evaluator
-from modgait.sim.base import SimSettings
+from modgait.sim.base import MAX_WALK_S, SimSettings
 
 BENCH_SEED = 20240607
+MAX_BENCH_EVALS = 100_000
+MAX_WORKERS = 4096
 
 
 def _workers(workers: int) -> int:
+    if not 0 <= workers <= MAX_WORKERS:
+        raise UserError(f"--workers: {workers} must be 0 (all cores) .. {MAX_WORKERS}")
     return workers if workers > 0 else (os.cpu_count() or 1)
+
+
+def check_batch(n: int, seconds: float) -> None:
+    """UserError unless the batch is 1 .. MAX_BENCH_EVALS gaits of a walking time SimSettings accepts."""
+    if not 1 <= n <= MAX_BENCH_EVALS:
+        raise UserError(f"--n: {n} gaits; the batch needs 1 .. {MAX_BENCH_EVALS}")
+    if not (math.isfinite(seconds) and 0 < seconds <= MAX_WALK_S):
+        raise UserError(f"--seconds: {seconds:g} must be in (0, {MAX_WALK_S:g}] s of walking per gait")
 
 
 def bench_problem(engine: str, seconds: float) -> ProblemConfig:
@@ -34,6 +48,7 @@ def random_batch(ev: Evaluator, n: int, seed: int = BENCH_SEED) -> np.ndarray:
 
 def bench_evaluate(n: int = 91, seconds: float = 10.0, workers: int = 0, engine: str = "mujoco") -> dict[str, Any]:
     """Evaluations/s end to end vs the raw engine step rate of the same model and controls."""
+    check_batch(n, seconds)
     w = _workers(workers)
     ev = Evaluator(bench_problem(engine, seconds))
     xs = random_batch(ev, n)
@@ -54,6 +69,8 @@ def bench_evaluate(n: int = 91, seconds: float = 10.0, workers: int = 0, engine:
 
 def bench_engines(n: int = 91, seconds: float = 10.0, workers: int = 0) -> dict[str, Any]:
     """The same batch on MuJoCo and PyBullet, one after the other in one run."""
+    check_batch(n, seconds)
+    _workers(workers)
     mj = bench_evaluate(n, seconds, workers, "mujoco")
     pb = bench_evaluate(n, seconds, workers, "pybullet")
     return {"n_evals": n, "workers": mj["workers"], "mujoco_evals_per_s": mj["evals_per_s"],

@@ -8,9 +8,10 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, Field, model_validator
 
 from modgait.core.errors import UserError
+from modgait.core.validation import STRICT, read_json
 from modgait.gait.patterns import Pattern
 
 # Limits a bound may take at all (physical sanity), in SI units.
@@ -20,7 +21,7 @@ ALLOWED = {"stride_m": (0.0, 1.0), "swing_speed_m_s": (0.0, 2.0), "swing_height_
 class GaitBounds(BaseModel):
     """Search bounds of the decision variables (paper defaults; duty defaults to the pattern's range)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
     stride_m: tuple[float, float] = (0.05, 0.30)
     swing_speed_m_s: tuple[float, float] = (0.01, 0.15)
@@ -113,6 +114,13 @@ def check_in_bounds(x: NDArray[np.float64], bounds: GaitBounds, pattern: Pattern
 _ALIASES = {"L": "L", "V": "V", "H": "H", "beta": "beta", "duty": "beta"}
 
 
+def _number(name: str, value: object) -> float:
+    """A JSON number (not a string, boolean, list or object): '0.7' in a params file is a mistake, not 0.7."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise UserError(f"params: {name} must be a number (m, m/s or a fraction), got {json.dumps(value)}")
+    return float(value)
+
+
 def parse_params(
     n_legs: int, base: NDArray[np.float64], set_expr: str | None = None, path: Path | None = None
 ) -> NDArray[np.float64]:
@@ -123,12 +131,7 @@ def parse_params(
     x = np.array(base, dtype=float)
     items: dict[str, object] = {}
     if path is not None:
-        try:
-            data = json.loads(Path(path).read_text())
-        except FileNotFoundError:
-            raise UserError(f"--params: file not found: {path}") from None
-        except (OSError, json.JSONDecodeError) as exc:
-            raise UserError(f"--params: cannot parse {path} as JSON: {exc}") from None
+        data = read_json(Path(path), "--params")
         if isinstance(data, dict) and "params" in data and isinstance(data["params"], dict):
             data = data["params"]
         if not isinstance(data, dict):
@@ -148,15 +151,12 @@ def parse_params(
         k = _ALIASES.get(key, key)
         if k in ("L", "V"):
             off = 0 if k == "L" else n_legs
-            arr = np.atleast_1d(np.asarray(val, dtype=float))
-            if arr.size not in (1, n_legs):
-                raise UserError(f"params: {k} needs 1 or {n_legs} values, got {arr.size}")
-            x[off:off + n_legs] = arr
+            values = val if isinstance(val, list) else [val]
+            if len(values) not in (1, n_legs):
+                raise UserError(f"params: {k} needs one number or a list of {n_legs} (one per leg), got {len(values)}")
+            x[off:off + n_legs] = [_number(f"{k}{i + 1}" if len(values) > 1 else k, v) for i, v in enumerate(values)]
         elif k in names:
-            try:
-                x[names.index(k)] = float(val)  # type: ignore[arg-type]
-            except (TypeError, ValueError):
-                raise UserError(f"params: {k} must be a number, got {val!r}") from None
+            x[names.index(k)] = _number(k, val)
         else:
             raise UserError(f"params: unknown variable '{key}'; use L, V, H, beta or per-leg L1..L{n_legs}, V1..")
     if not np.all(np.isfinite(x)):

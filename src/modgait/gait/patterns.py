@@ -65,6 +65,9 @@ def get_pattern(
         return Pattern("custom", tuple(custom_phases), duty, n_legs - biggest)
     if name not in PATTERNS:
         raise UserError(f"--gait: unknown gait '{name}'; use one of {', '.join([*PATTERNS, 'custom'])}")
+    if custom_phases is not None:  # a phase table next to a named gait would be silently ignored
+        raise UserError(f"gait.phases (--phases): only the custom gait takes a phase table, the {name} gait has its "
+                        "own; drop it or use --gait custom")
     pat = PATTERNS[name]
     if pat.n_legs != n_legs:
         fits = [p.name for p in PATTERNS.values() if p.n_legs == n_legs] + ["custom"]

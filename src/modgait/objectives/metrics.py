@@ -6,8 +6,9 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, Field
 
+from modgait.core.validation import STRICT
 from modgait.objectives.support import project_along_gravity, signed_distance
 from modgait.objectives.table import OBJECTIVES, failed_value, sign
 from modgait.sim.trace import Trace, quat_to_mat
@@ -20,7 +21,7 @@ STABILITY_STRIDE = 4  # f_stability samples every 4th control step (60 Hz at 240
 class ObjectiveSettings(BaseModel):
     """Constants of the objectives and failure criteria (docs/design.md)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
     v_ref_m_s: float = Field(default=0.15, gt=0)
     drift_weight: float = Field(default=0.5, ge=0, description="lambda in f_speed")

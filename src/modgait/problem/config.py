@@ -6,10 +6,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, Field, ValidationError, model_validator
 
 from modgait.core.errors import UserError
-from modgait.core.validation import format_validation_error, read_toml
+from modgait.core.validation import STRICT, format_validation_error, read_toml
 from modgait.gait.params import GaitBounds
 from modgait.objectives.metrics import ObjectiveSettings
 from modgait.sim.base import SimSettings
@@ -21,7 +21,7 @@ STEP_SIM_DEFAULTS = {"cycles": 8.0, "max_walk_s": 20.0}  # climbing a step needs
 class GaitConfig(BaseModel):
     """Gait pattern by name (trot, tripod, tetrapod, wave, custom) and search bounds."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
     pattern: str = "tripod"
     phases: tuple[float, ...] | None = Field(default=None, description="custom pattern: phase per leg")
@@ -31,7 +31,7 @@ class GaitConfig(BaseModel):
 class ProblemConfig(BaseModel):
     """What one evaluation (and an optimisation) is about."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
     @model_validator(mode="before")
     @classmethod

@@ -6,10 +6,10 @@ import math
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, Field, ValidationError, model_validator
 
 from modgait.core.errors import UserError
-from modgait.core.validation import format_validation_error
+from modgait.core.validation import STRICT, format_validation_error
 from modgait.objectives.table import OBJECTIVES, hv_reference
 from modgait.problem.config import ConfigFile, GaitConfig, ProblemConfig, build_problem, read_config
 
@@ -46,7 +46,7 @@ def fit_partitions(n_obj: int, pop_size: int) -> int:
 class ConstraintSpec(BaseModel):
     """A user constraint on a recorded metric: metric <= max or metric >= min (g = value - max, min - value)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
     metric: str
     max: float | None = None
@@ -80,7 +80,7 @@ class ConstraintSpec(BaseModel):
 class OptimizeConfig(BaseModel):
     """Everything an optimisation run needs: the problem, the objectives, NSGA-III and the runner."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
     problem: ProblemConfig = Field(default_factory=default_problem)
     objectives: tuple[str, ...] = OBJECTIVES

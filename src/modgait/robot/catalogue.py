@@ -8,59 +8,75 @@ from importlib import resources
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, Field, ValidationError, field_validator
 
 from modgait.core.errors import UserError
-from modgait.core.validation import format_validation_error
+from modgait.core.validation import STRICT, format_validation_error, read_toml
+
+# Input limits (docs/robot.md): no module of a legged modular robot is outside them, and a value beyond them
+# (1e308, a typo) would reach the engine as a model it cannot simulate.
+MAX_EXTENT_M = 5.0
+MAX_MASS_KG = 1000.0
+Mass = Annotated[float, Field(gt=0, le=MAX_MASS_KG)]
+Extent = Annotated[float, Field(gt=0, le=MAX_EXTENT_M)]
+Inertia = Annotated[float, Field(gt=0, le=1000.0)]
+Angle = Annotated[float, Field(ge=-360.0, le=360.0)]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
 
 class BodyModule(_Strict):
     """Body frame with mounting ports; a box of `size_m` (length x width x height)."""
 
     type: Literal["body"]
-    mass_kg: float = Field(gt=0)
-    size_m: tuple[float, float, float]
-    inertia_kgm2: tuple[float, float, float] | None = None
+    mass_kg: Mass
+    size_m: tuple[Extent, Extent, Extent]
+    inertia_kgm2: tuple[Inertia, Inertia, Inertia] | None = None
 
 
 class JointModule(_Strict):
     """A rotary joint module (twister: yaw about the leg's vertical axis; pivot: pitch, lifts the leg)."""
 
     type: Literal["twister", "pivot"]
-    mass_kg: float = Field(gt=0)
-    radius_m: float = Field(gt=0)
-    length_m: float = Field(gt=0)
-    peak_torque_nm: float = Field(gt=0)
-    velocity_limit_rad_s: float = Field(gt=0)
-    range_deg: tuple[float, float]
-    kp_nm_per_rad: float = Field(gt=0)
-    kd_nms_per_rad: float = Field(ge=0)
-    armature_kgm2: float = Field(default=0.0, ge=0)
-    inertia_kgm2: tuple[float, float, float] | None = None
+    mass_kg: Mass
+    radius_m: Extent
+    length_m: Extent
+    peak_torque_nm: float = Field(gt=0, le=10_000)
+    velocity_limit_rad_s: float = Field(gt=0, le=1_000)
+    range_deg: tuple[Angle, Angle]
+    kp_nm_per_rad: float = Field(gt=0, le=100_000)
+    kd_nms_per_rad: float = Field(ge=0, le=10_000)
+    armature_kgm2: float = Field(default=0.0, ge=0, le=10)
+    inertia_kgm2: tuple[Inertia, Inertia, Inertia] | None = None
+
+    @field_validator("range_deg")
+    @classmethod
+    def _ordered(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if not v[0] < v[1]:
+            raise ValueError(f"range_deg = [{v[0]:g}, {v[1]:g}] must be [low, high] with low < high")
+        return v
 
 
 class LinkModule(_Strict):
     """A rigid cylindrical segment of `length_m` along the leg."""
 
     type: Literal["link"]
-    mass_kg: float = Field(gt=0)
-    length_m: float = Field(gt=0)
-    radius_m: float = Field(gt=0)
-    inertia_kgm2: tuple[float, float, float] | None = None
+    mass_kg: Mass
+    length_m: Extent
+    radius_m: Extent
+    inertia_kgm2: tuple[Inertia, Inertia, Inertia] | None = None
 
 
 class FootModule(_Strict):
     """Spherical end effector; `friction` multiplies the terrain's friction coefficient."""
 
     type: Literal["foot"]
-    mass_kg: float = Field(gt=0)
-    radius_m: float = Field(gt=0)
-    friction: float = Field(default=1.0, gt=0)
-    inertia_kgm2: tuple[float, float, float] | None = None
+    mass_kg: Mass
+    radius_m: Extent
+    friction: float = Field(default=1.0, gt=0, le=10)
+    inertia_kgm2: tuple[Inertia, Inertia, Inertia] | None = None
 
 
 Module = Annotated[BodyModule | JointModule | LinkModule | FootModule, Field(discriminator="type")]
@@ -96,10 +112,7 @@ def default_catalogue() -> Catalogue:
 
 def load_catalogue(path: Path) -> Catalogue:
     """Load a user catalogue TOML file, merged over the default one."""
-    try:
-        data = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise UserError(f"{path}: cannot read catalogue: {exc}") from None
+    data = read_toml(path)
     merged = dict(default_catalogue().modules)
     user = parse_catalogue(data, str(path))
     merged.update(user.modules)

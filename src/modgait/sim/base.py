@@ -9,25 +9,28 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, Field
 
 from modgait.core.errors import UserError
+from modgait.core.validation import STRICT
 from modgait.robot.multibody import MultiBody
 from modgait.sim.trace import Trace
 from modgait.terrain.terrain import TerrainConfig
+
+MAX_WALK_S = 120.0  # the longest walking window one evaluation may simulate
 
 
 class SimSettings(BaseModel):
     """Simulation settings shared by every backend."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
-    control_hz: float = Field(default=240.0, gt=0, le=2000)
+    control_hz: float = Field(default=240.0, ge=50, le=2000, description="a leg servo loop: 50 .. 2000 Hz")
     substeps: int = Field(default=1, ge=1, le=16, description="physics steps per control step")
     settle_s: float = Field(default=0.5, ge=0, le=10, description="standing still before the gait starts")
     ramp_s: float = Field(default=0.5, ge=0, le=10, description="blend from standing into the gait")
     cycles: float = Field(default=2.0, gt=0, le=20, description="gait cycles to simulate")
-    max_walk_s: float = Field(default=20.0, gt=0, le=120, description="cap on the walking window")
+    max_walk_s: float = Field(default=20.0, gt=0, le=MAX_WALK_S, description="cap on the walking window")
     chunk: int = Field(default=16, ge=1, le=1024, description="rollouts per engine call (memory bound)")
 
     @property

@@ -7,7 +7,9 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, Field
+
+from modgait.core.validation import STRICT
 
 TerrainKind = Literal["flat", "slope", "step"]
 
@@ -15,7 +17,7 @@ TerrainKind = Literal["flat", "slope", "step"]
 class TerrainConfig(BaseModel):
     """Terrain parameters (units in names). Slopes tilt gravity: +x is uphill, the ground plane stays z = 0."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
     kind: TerrainKind = "flat"
     slope_deg: float = Field(default=10.0, ge=0.0, le=45.0)
