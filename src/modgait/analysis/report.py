@@ -30,6 +30,7 @@ from modgait.core.validation import read_json
 from modgait.objectives.table import OBJECTIVES
 from modgait.robot.assembly import build_robot
 from modgait.solution.curves import solution_curves
+from modgait.store.runstore import RunStore
 
 METRIC_KEYS: tuple[str, ...] = (
     "speed", "stability", "load", "peak_load", "max_connector_force_n", "max_bending_moment_nm", "max_torque_nm",
@@ -219,6 +220,8 @@ def write_report(run: Any, out: Any = None, curves: bool = True, n_samples: int 
                  n_workers: int = 0) -> list[Any]:
     """Write RUN/report.html (or `out`) and the static 3-D Pareto figure RUN/pareto3d.png / .pdf."""
     data = load_run(run)
+    with RunStore(data.run_dir) as st:
+        st.check_robot()  # the curves re-simulate the solutions: on the robot the run was made with
     pareto = data.pareto.reset_index(drop=True)
     params = data.variables
     workers = n_workers if n_workers > 0 else (os.cpu_count() or 1)

@@ -27,6 +27,7 @@ def check_same(cfg: OptimizeConfig, run_dir: Path) -> None:
     """Refuse a run folder made with other result-deciding settings (problem, budget, seed, ...)."""
     with RunStore(run_dir) as st:
         old = st.optimize_config().result_key()
+        st.check_robot()  # the same settings on an edited robot are another run
     new = cfg.result_key()
     diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
     if diff:

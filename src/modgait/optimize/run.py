@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import importlib.metadata
 import logging
 import platform
@@ -34,6 +33,7 @@ from modgait.optimize.runners import Runner, make_runner
 from modgait.optimize.summary import RunSummary, summarise
 from modgait.problem.evaluator import Evaluator, cached_evaluator
 from modgait.problem.optimize_config import RUNTIME_FIELDS, OptimizeConfig
+from modgait.robot.identity import robot_identity
 from modgait.sim.base import get_backend
 from modgait.store.runstore import RunStore, RunWriter
 
@@ -47,16 +47,6 @@ def _version(dist: str) -> str | None:
         return None
 
 
-def _robot_hash(cfg: OptimizeConfig) -> str | None:
-    robot = cfg.problem.robot
-    if not robot.endswith(".toml"):
-        return None
-    try:
-        return hashlib.sha256(Path(robot).read_bytes()).hexdigest()
-    except OSError as exc:
-        raise UserError(f"robot: cannot read {robot}: {exc.strerror}") from None
-
-
 def run_meta(cfg: OptimizeConfig) -> dict[str, Any]:
     """Provenance of a run: seed, package and engine versions, host, creation time."""
     dists = ["modgait", "numpy", "pymoo", "mujoco", "pydantic", "pandas"]
@@ -68,7 +58,7 @@ def run_meta(cfg: OptimizeConfig) -> dict[str, Any]:
     versions["python"] = platform.python_version()
     return {"seed": cfg.seed, "versions": versions, "host": socket.gethostname(), "platform": platform.platform(),
             "created": datetime.now(UTC).isoformat(timespec="seconds"), "argv": sys.argv[1:],
-            "robot_sha256": _robot_hash(cfg)}
+            "robot": robot_identity(cfg.problem.robot)}
 
 
 def _evaluator(cfg: OptimizeConfig) -> Evaluator:
@@ -121,9 +111,7 @@ def resume_run(run_dir: Path, progress: bool = True, overrides: dict[str, Any] |
         cfg = store.optimize_config()
         if overrides:
             cfg = _with_runtime(cfg, overrides)
-        stored_hash = store.meta().get("robot_sha256")
-        if stored_hash is not None and _robot_hash(cfg) != stored_hash:
-            raise UserError(f"robot: {cfg.problem.robot} changed since the run started; restore it or start a new run")
+        store.check_robot()  # an edited robot TOML or catalogue would mix two robots in one run
         ev = _evaluator(cfg)
         if store.is_complete():
             ensure_artefacts(store)

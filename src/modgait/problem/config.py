@@ -6,12 +6,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, Field, ValidationError, model_validator
+from pydantic import BaseModel, Field, ValidationError, field_validator, model_validator
 
 from modgait.core.errors import UserError
 from modgait.core.validation import STRICT, format_validation_error, read_toml
 from modgait.gait.params import GaitBounds
 from modgait.objectives.metrics import ObjectiveSettings
+from modgait.robot.identity import resolve_robot_spec
 from modgait.sim.base import SimSettings
 from modgait.terrain.terrain import TerrainConfig
 
@@ -55,6 +56,12 @@ class ProblemConfig(BaseModel):
     terrain: TerrainConfig = TerrainConfig()
     sim: SimSettings = SimSettings()
     objectives: ObjectiveSettings = ObjectiveSettings()
+
+    @field_validator("robot")
+    @classmethod
+    def _absolute_robot(cls, v: str) -> str:
+        """A robot TOML is stored by its absolute path: a relative one would name another file elsewhere."""
+        return resolve_robot_spec(v)
 
 
 def parse_problem(data: dict[str, Any], source: str) -> ProblemConfig:

@@ -11,6 +11,7 @@ from typing import TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from modgait.core.errors import UserError
 from modgait.gait.generator import JointPlan, Schedule, make_schedule, plan_joints
 from modgait.gait.ik import standing_pose
 from modgait.gait.params import check_in_bounds, decode, midrange, parse_params, variable_names, vector_bounds
@@ -44,6 +45,20 @@ def robot_geometry(robot: MultiBody, cfg: ProblemConfig) -> Geometry:
     )
 
 
+def check_torque_limit(torque_max_nm: float, robot: MultiBody) -> None:
+    """UserError if the constraint's torque limit is above what the robot's weakest motor can give at peak.
+
+    A limit above the motors' peak would call feasible a gait the motors cannot drive (and a trajectory file
+    would carry that verdict to the hardware).
+    """
+    peaks = robot.torque_limits()
+    j = int(np.argmin(peaks))
+    if not torque_max_nm <= peaks[j]:  # also refuses NaN
+        raise UserError(f"objectives.torque_max_nm (--torque-max-nm): {torque_max_nm:g} N m is above the peak "
+                        f"torque of the robot's motors ({peaks[j]:g} N m, joint {robot.joints[j].name}); "
+                        f"fix: use a limit in (0, {peaks[j]:g}] N m")
+
+
 @dataclass
 class Evaluation:
     """Result of one evaluated decision vector (metrics plus, optionally, its trace and plan)."""
@@ -60,6 +75,7 @@ class Evaluator:
     def __init__(self, cfg: ProblemConfig) -> None:
         self.cfg = cfg
         self.robot = build_robot(cfg.robot)
+        check_torque_limit(cfg.objectives.torque_max_nm, self.robot)
         self.pattern: Pattern = get_pattern(cfg.gait.pattern, self.robot.n_legs, cfg.gait.phases)
         self.lower, self.upper = vector_bounds(cfg.gait.bounds, self.pattern)
         self.geometry = robot_geometry(self.robot, cfg)

@@ -119,7 +119,8 @@ def assemble(cfg: RobotConfig, catalogue: Catalogue | None = None) -> MultiBody:
                 axis: Vec3 = (0.0, 0.0, 1.0) if mod.type == "twister" else (0.0, -1.0, 0.0)
                 lo, hi = (math.radians(a) for a in mod.range_deg)
                 joint = Joint(jname, n, role, axis, (lo, hi), mod.kp_nm_per_rad, mod.kd_nms_per_rad,
-                              mod.peak_torque_nm, mod.velocity_limit_rad_s, mod.armature_kgm2)
+                              mod.peak_torque_nm, mod.velocity_limit_rad_s, mod.armature_kgm2,
+                              mod.acceleration_limit_rad_s2)
                 bb = _BodyBuilder(f"leg{n}_{role}")
                 if current == -1:
                     parent, pos, yaw = 0, leg.mount_xyz_m, math.radians(leg.mount_yaw_deg)

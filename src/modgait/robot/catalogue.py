@@ -45,6 +45,7 @@ class JointModule(_Strict):
     length_m: Extent
     peak_torque_nm: float = Field(gt=0, le=10_000)
     velocity_limit_rad_s: float = Field(gt=0, le=1_000)
+    acceleration_limit_rad_s2: float = Field(gt=0, description="checked by deploy; the simulation ignores it")
     range_deg: tuple[Angle, Angle]
     kp_nm_per_rad: float = Field(gt=0, le=100_000)
     kd_nms_per_rad: float = Field(ge=0, le=10_000)

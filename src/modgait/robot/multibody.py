@@ -43,6 +43,7 @@ class Joint:
     torque_limit_nm: float
     velocity_limit_rad_s: float
     armature_kgm2: float
+    acceleration_limit_rad_s2: float  # checked by deploy; the simulation ignores it
 
 
 @dataclass(frozen=True)

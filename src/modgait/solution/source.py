@@ -61,6 +61,7 @@ def _load_run_solution(run: Path, eval_id: int) -> tuple[ProblemConfig, NDArray[
                         "(modgait optimize --out)")
     try:
         with RunStore(run) as store:  # RunStore raises UserError for a missing run or an unknown eval_id
+            store.check_robot()
             sol = store.solution(eval_id)
     except UserError:
         raise

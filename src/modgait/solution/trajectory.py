@@ -33,6 +33,8 @@ from modgait.gait.params import decode, variable_names
 from modgait.gait.timeline import Timeline, targets_at
 from modgait.problem.config import ProblemConfig
 from modgait.problem.evaluator import Evaluator, cached_evaluator
+from modgait.robot.assembly import build_robot
+from modgait.robot.identity import check_robot_identity, resolve_robot_spec, robot_identity
 from modgait.robot.multibody import MultiBody
 from modgait.solution.source import SolutionSource, solution_metrics
 
@@ -90,6 +92,7 @@ def build_trajectory(ev: Evaluator, x: NDArray[np.float64], rate_hz: float, metr
         "producer": f"modgait {__version__}",
         "source": source or {"kind": "options"},
         "problem": cfg.model_dump(mode="json"),
+        "robot": robot_identity(cfg.robot),  # what the robot spec meant: deploy and replay refuse another robot
         "x": [float(v) for v in x],
         "params": dict(zip(variable_names(nl), [float(v) for v in x], strict=True)),
         "control_hz": cfg.sim.control_hz,
@@ -147,6 +150,16 @@ def problem_of(traj: Trajectory) -> ProblemConfig:
         raise UserError(format_validation_error(exc, "trajectory extra.problem")) from None
 
 
+def check_trajectory_robot(traj: Trajectory, spec: str) -> None:
+    """UserError unless the file's robot field and extra.robot (when recorded) still mean the robot ``spec``."""
+    if resolve_robot_spec(traj.robot) != spec:
+        raise UserError(f"trajectory field 'robot': '{traj.robot}' is not the robot of its extra.problem "
+                        f"('{spec}'); fix: re-export the trajectory")
+    stored = traj.extra.get("robot")
+    if isinstance(stored, dict):
+        check_robot_identity(spec, stored, "trajectory")
+
+
 @dataclass
 class ReplayResult:
     """Objectives of a replayed trajectory next to the ones recorded in the file."""
@@ -176,12 +189,57 @@ def deviation(replayed: dict[str, float], recorded: dict[str, float]) -> dict[st
             for k in recorded if k in replayed and recorded[k] is not None}
 
 
+def control_targets(traj: Trajectory, n: int, dt: float, method: str = "cubic") -> NDArray[np.float64]:
+    """The file's joint targets at the first n control steps of dt: its own samples where the grids coincide."""
+    grid = np.arange(n, dtype=np.float64) * dt
+    k = np.rint(grid * traj.rate_hz).astype(np.int64)
+    if n <= traj.n_samples and np.allclose(k / traj.rate_hz, grid, rtol=0, atol=1e-9) and k.max() < traj.n_samples:
+        return traj.q_rad[k]
+    return resample(traj, grid, method)
+
+
+def demanded_torque(traj: Trajectory, method: str = "cubic") -> dict[str, Any]:
+    """Re-simulate the whole file on its robot and problem: the peak torque each joint demands, and whether it fell.
+
+    Deploy's torque check (docs/safety.md) trusts this, not the file's recorded constraint. It covers every
+    sample after the settling (the ramp into the gait included, and cycles beyond the evaluated window); the
+    settling itself is the simulation dropping the model onto the ground, which the real robot never does.
+    The problem's torque limit does not enter (a limit above the motors' peak, which Evaluator refuses, is
+    capped at the peak here: deploy compares the demand with the robot's own limits).
+    """
+    cfg = problem_of(traj)
+    check_trajectory_robot(traj, cfg.robot)
+    peak = float(build_robot(cfg.robot).torque_limits().min())
+    if not cfg.objectives.torque_max_nm <= peak:
+        cfg = cfg.model_copy(update={"objectives": cfg.objectives.model_copy(update={"torque_max_nm": peak})})
+    ev = cached_evaluator(cfg)
+    if traj.joint_names != ev.robot.joint_names():
+        raise UserError(f"deploy: the trajectory's joints {traj.joint_names[:3]}... do not match the robot "
+                        f"'{cfg.robot}' ({ev.robot.joint_names()[:3]}...)")
+    dt = cfg.sim.dt
+    settle = int(round(float(traj.extra.get("settle_s", cfg.sim.settle_s)) / dt))
+    n = int(math.floor(float(traj.t_s[-1]) / dt + 1e-9)) + 1
+    if n - settle < 2:
+        raise UserError(f"deploy: the trajectory ends at {float(traj.t_s[-1]):g} s, within its settling time; "
+                        "nothing to check")
+    e = ev.run_targets(control_targets(traj, n, dt, method), settle, traj.period_s, keep_trace=True)
+    if e.trace is None or e.metrics.status != "ok":
+        return {"peak_torque_nm": [math.nan] * ev.robot.n_joints, "peak_time_s": [math.nan] * ev.robot.n_joints,
+                "fell": True, "how": f"re-simulation failed ({e.metrics.status}: {e.metrics.message})"}
+    tau = np.abs(e.trace.tau_demand[settle:])
+    at = np.argmax(tau, axis=0)
+    return {"peak_torque_nm": tau.max(axis=0).tolist(), "peak_time_s": ((at + settle) * dt).tolist(),
+            "fell": bool(e.metrics.fell),
+            "how": f"re-simulated in {cfg.engine} from {settle * dt:g} s to {(n - 1) * dt:g} s"}
+
+
 def replay_trajectory(traj: Trajectory, cfg: ProblemConfig | None = None, method: str = "cubic") -> ReplayResult:
     """Simulate a trajectory (resampled to the control rate) and compare its objectives with the file's.
 
     At the control rate the file's samples are used as they are (the replay is then the evaluation itself).
     """
     cfg = cfg or problem_of(traj)
+    check_trajectory_robot(traj, cfg.robot)
     ev = Evaluator(cfg)
     if traj.joint_names != ev.robot.joint_names():
         raise UserError(f"replay: the trajectory's joints {traj.joint_names[:3]}... do not match the robot "
@@ -196,12 +254,7 @@ def replay_trajectory(traj: Trajectory, cfg: ProblemConfig | None = None, method
     n = min(want, have)
     if n - walk_start < 2:
         raise UserError(f"replay: the trajectory ends at {last:g} s, before its walking window at {walk_start_s:g} s")
-    grid = np.arange(n, dtype=np.float64) * dt
-    k = np.rint(grid * traj.rate_hz).astype(np.int64)
-    if n <= traj.n_samples and np.allclose(k / traj.rate_hz, grid, rtol=0, atol=1e-9) and k.max() < traj.n_samples:
-        q = traj.q_rad[k]  # the control grid is a subset of the file's samples
-    else:
-        q = resample(traj, grid, method)
+    q = control_targets(traj, n, dt, method)
     m = ev.run_targets(q, walk_start, traj.period_s).metrics.to_dict()
     got = {k: float(m[k]) for k in (*OBJECTIVE_KEYS, "torque_violation")}
     rec = {**{k: float(v) for k, v in traj.objectives.items() if v is not None},

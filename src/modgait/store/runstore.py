@@ -20,6 +20,7 @@ from modgait.core.jsonsafe import dumps, json_safe
 from modgait.gait.params import variable_names
 from modgait.problem.config import ProblemConfig
 from modgait.problem.optimize_config import OptimizeConfig
+from modgait.robot.identity import check_robot_identity, legacy_toml_hash_matches
 from modgait.store.schema import (
     BOOL_COLUMNS,
     EVAL_COLUMNS,
@@ -95,6 +96,17 @@ class RunStore:
     def problem(self) -> ProblemConfig:
         """The problem every evaluation of the run was simulated on."""
         return ProblemConfig.model_validate(self._get("problem"))
+
+    def check_robot(self) -> None:
+        """UserError unless the run's robot (its TOML and every catalogue) still has the content it was run with."""
+        spec = self.problem().robot
+        meta = self.meta()
+        where = f"RUN {self.run_dir}"
+        if isinstance(meta.get("robot"), dict):
+            check_robot_identity(spec, meta["robot"], where)
+        elif isinstance(meta.get("robot_sha256"), str) and not legacy_toml_hash_matches(spec, meta["robot_sha256"]):
+            raise UserError(f"{where}: the robot TOML '{spec}' is not the one the run was made with (sha256 "
+                            f"differs); fix: run the command from the folder the run was made in, or restore the file")
 
     def optimize_config(self) -> OptimizeConfig:
         """The run's full OptimizeConfig (problem, objectives, NSGA-III settings, runner)."""
