@@ -7,7 +7,7 @@ export MUJOCO_GL ?= egl
 # PyOpenGL's platform must match MuJoCo's (egl | osmesa); modgait.sim.gl picks egl, else osmesa, when unset
 export PYOPENGL_PLATFORM ?= $(MUJOCO_GL)
 
-.PHONY: run test setup system-deps lint layers typecheck pytest bench clean
+.PHONY: run test setup system-deps lint layers typecheck pytest bench clean firmware firmware-test
 
 $(STAMP): pyproject.toml
 	@bash scripts/system-deps.sh
@@ -33,10 +33,20 @@ typecheck: $(STAMP)
 pytest: $(STAMP)
 	$(BIN)/pytest -q
 
-test: $(STAMP) lint layers typecheck pytest
+# Host build of the leg-controller firmware core (firmware/README.md): compiled once into firmware/build
+firmware: $(STAMP)
+	cmake -S firmware -B firmware/build -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
+	cmake --build firmware/build -j2
+
+firmware-test: firmware
+	ctest --test-dir firmware/build --output-on-failure
+
+pytest: firmware
+
+test: $(STAMP) lint layers typecheck firmware-test pytest
 
 bench: $(STAMP)
 	$(BIN)/modgait bench
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache .mypy_cache
+	rm -rf $(VENV) runs .pytest_cache .mypy_cache firmware/build

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Installs the Debian packages modgait needs (headless OpenGL for MuJoCo rendering, ffmpeg, chromium for
-# the browser test). Skips what is present; does nothing without root/apt (then install them yourself).
+# the browser test; cmake, g++ and GoogleTest for the firmware's host build). Skips what is present; does
+# nothing without root/apt (then install them yourself).
 set -u
-pkgs=(libegl1 libgl1 libosmesa6 libglx-mesa0 libegl-mesa0 libgles2 ffmpeg chromium)
+pkgs=(libegl1 libgl1 libosmesa6 libglx-mesa0 libegl-mesa0 libgles2 ffmpeg chromium cmake g++ libgtest-dev)
 missing=()
 for p in "${pkgs[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
 [ ${#missing[@]} -eq 0 ] && exit 0

@@ -29,7 +29,7 @@ import math
 import struct
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from enum import IntEnum
+from enum import IntEnum, IntFlag
 
 SOF = b"\xa5\x5a"
 VERSION = 1
@@ -81,10 +81,22 @@ class NackReason(IntEnum):
     NOT_RUNNING = 4  # TARGETS/STOP without a START session
     ESTOPPED = 5  # controller is latched in emergency stop
     LIMIT = 6  # a target is outside the position limits sent with START
+    MOTOR = 7  # a motor did not answer during the controller's start sequence (firmware)
 
 
 #: NACK reasons after which retransmitting the same frame can succeed.
 RETRYABLE_NACKS = frozenset({NackReason.CRC, NackReason.SEQ_GAP})
+
+
+class StatusFlag(IntFlag):
+    """STATUS flags: what the controller refused or corrected in the current session (firmware; 0 = nothing)."""
+
+    LIMIT_REFUSED = 0x01  # a TARGETS frame was refused (NACK LIMIT)
+    VELOCITY_CLAMPED = 0x02  # a motor command was rate-limited to the START velocity limit
+    START_CLAMPED = 0x04  # START gains/limits were clamped to the board's compiled-in ranges
+    MOTOR_FAULT = 0x08  # a motor reported a fault bit
+    MOTOR_SILENT = 0x10  # a motor stopped answering while enabled
+    UNDERRUN = 0x20  # the trajectory buffer ran dry while running (playback waited)
 
 
 class ControllerState(IntEnum):

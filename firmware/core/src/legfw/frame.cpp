@@ -1,0 +1,200 @@
+#include "legfw/frame.hpp"
+
+#include <cmath>
+#include <cstring>
+
+#include "legfw/bytes.hpp"
+#include "legfw/crc16.hpp"
+
+namespace legfw {
+
+std::size_t encode_frame(const Frame& f, uint8_t* out, std::size_t cap) {
+  const std::size_t total = spec::kOverhead + f.len;
+  if (!spec::payload_length_allowed(f.type, f.len) || cap < total) return 0;
+  out[0] = spec::kSof0;
+  out[1] = spec::kSof1;
+  out[spec::kOffVersion] = f.version;
+  out[spec::kOffMsgType] = f.type;
+  out[spec::kOffLegId] = f.leg;
+  put_u32le(out + spec::kOffSeq, f.seq);
+  put_u32le(out + spec::kOffTimestampMs, f.timestamp_ms);
+  put_u16le(out + spec::kOffPayloadLen, f.len);
+  std::memcpy(out + spec::kSofSize + spec::kHeaderSize, f.payload, f.len);
+  const std::size_t body = spec::kHeaderSize + f.len;
+  put_u16le(out + spec::kSofSize + body, crc16_ccitt_false(out + spec::kSofSize, body));
+  return total;
+}
+
+// ---------------------------------------------------------------------------------------------- decoder
+std::size_t FrameDecoder::push(const uint8_t* data, std::size_t n) {
+  const std::size_t take = n < kCapacity - len_ ? n : kCapacity - len_;
+  std::memcpy(buf_ + len_, data, take);
+  len_ += take;
+  return take;
+}
+
+void FrameDecoder::discard(std::size_t n, bool count) {
+  if (n > len_) n = len_;
+  std::memmove(buf_, buf_ + n, len_ - n);
+  len_ -= n;
+  if (count) stats_.bytes_discarded += static_cast<uint32_t>(n);
+}
+
+bool FrameDecoder::next(Frame& out) {
+  for (;;) {
+    std::size_t i = 0;
+    while (i + 1 < len_ && !(buf_[i] == spec::kSof0 && buf_[i + 1] == spec::kSof1)) ++i;
+    if (i + 1 >= len_) {  // no SOF: keep a trailing first SOF byte
+      const std::size_t keep = (len_ && buf_[len_ - 1] == spec::kSof0) ? 1 : 0;
+      discard(len_ - keep);
+      return false;
+    }
+    if (i) discard(i);
+    if (len_ < spec::kSofSize + spec::kHeaderSize) return false;
+    const uint8_t version = buf_[spec::kOffVersion];
+    const uint8_t type = buf_[spec::kOffMsgType];
+    const uint16_t plen = get_u16le(buf_ + spec::kOffPayloadLen);
+    if (version != spec::kVersion || !spec::payload_length_allowed(type, plen)) {
+      ++stats_.header_errors;
+      discard(1);
+      continue;
+    }
+    const std::size_t total = spec::kOverhead + plen;
+    if (len_ < total) return false;
+    const std::size_t body = spec::kHeaderSize + plen;
+    const uint16_t crc = get_u16le(buf_ + spec::kSofSize + body);
+    if (crc != crc16_ccitt_false(buf_ + spec::kSofSize, body)) {
+      ++stats_.crc_errors;
+      discard(1);
+      continue;
+    }
+    out.version = version;
+    out.type = type;
+    out.leg = buf_[spec::kOffLegId];
+    out.seq = get_u32le(buf_ + spec::kOffSeq);
+    out.timestamp_ms = get_u32le(buf_ + spec::kOffTimestampMs);
+    out.len = plen;
+    std::memcpy(out.payload, buf_ + spec::kSofSize + spec::kHeaderSize, plen);
+    ++stats_.frames;
+    discard(total, false);
+    return true;
+  }
+}
+
+bool FrameDecoder::idle() {
+  if (len_ <= 1) return false;
+  ++stats_.partial_dropped;
+  discard(1);
+  return true;
+}
+
+// ---------------------------------------------------------------------------------------------- payloads
+bool angle_to_raw(double rad, int16_t& raw) {
+  if (!std::isfinite(rad)) return false;
+  const double r = std::nearbyint(rad / spec::kAngleScaleRad);  // round half to even, like Python's round()
+  if (r < -32768.0 || r > 32767.0) return false;
+  raw = static_cast<int16_t>(r);
+  return true;
+}
+
+std::size_t encode_start_payload(const StartParams& p, uint8_t* out) {
+  if (p.n_joints < 1 || p.n_joints > spec::kMaxJoints) return 0;
+  out[spec::kStartOffNJoints] = p.n_joints;
+  out[spec::kStartOffFlags] = p.flags;
+  put_u32le(out + spec::kStartOffSamplePeriodUs, p.sample_period_us);
+  put_f32le(out + spec::kStartOffKp, p.kp);
+  put_f32le(out + spec::kStartOffKd, p.kd);
+  put_f32le(out + spec::kStartOffVelocityLimitRadS, p.velocity_limit_rad_s);
+  put_f32le(out + spec::kStartOffTorqueLimitNm, p.torque_limit_nm);
+  for (std::size_t j = 0; j < p.n_joints; ++j) {
+    uint8_t* item = out + spec::kStartFixedSize + j * spec::kStartItemSize;
+    put_u16le(item + spec::kStartItemOffLo, static_cast<uint16_t>(p.lo[j]));
+    put_u16le(item + spec::kStartItemOffHi, static_cast<uint16_t>(p.hi[j]));
+  }
+  return spec::kStartFixedSize + p.n_joints * spec::kStartItemSize;
+}
+
+bool decode_start_payload(const uint8_t* p, std::size_t len, StartParams& out) {
+  if (len < spec::kStartFixedSize) return false;
+  const uint8_t n = p[spec::kStartOffNJoints];
+  if (n == 0 || n > spec::kMaxJoints || len != spec::kStartFixedSize + n * spec::kStartItemSize) return false;
+  out.n_joints = n;
+  out.flags = p[spec::kStartOffFlags];
+  out.sample_period_us = get_u32le(p + spec::kStartOffSamplePeriodUs);
+  out.kp = get_f32le(p + spec::kStartOffKp);
+  out.kd = get_f32le(p + spec::kStartOffKd);
+  out.velocity_limit_rad_s = get_f32le(p + spec::kStartOffVelocityLimitRadS);
+  out.torque_limit_nm = get_f32le(p + spec::kStartOffTorqueLimitNm);
+  for (std::size_t j = 0; j < n; ++j) {
+    const uint8_t* item = p + spec::kStartFixedSize + j * spec::kStartItemSize;
+    out.lo[j] = get_i16le(item + spec::kStartItemOffLo);
+    out.hi[j] = get_i16le(item + spec::kStartItemOffHi);
+  }
+  return true;
+}
+
+std::size_t encode_targets_payload(const Targets& t, uint8_t* out) {
+  if (t.n_joints < 1 || t.n_joints > spec::kMaxJoints) return 0;
+  out[spec::kTargetsOffNJoints] = t.n_joints;
+  for (std::size_t j = 0; j < t.n_joints; ++j) {
+    put_u16le(out + spec::kTargetsFixedSize + j * spec::kTargetsItemSize + spec::kTargetsItemOffAngle,
+              static_cast<uint16_t>(t.raw[j]));
+  }
+  return spec::kTargetsFixedSize + t.n_joints * spec::kTargetsItemSize;
+}
+
+bool decode_targets_payload(const uint8_t* p, std::size_t len, Targets& out) {
+  if (len < spec::kTargetsFixedSize) return false;
+  const uint8_t n = p[spec::kTargetsOffNJoints];
+  if (n == 0 || n > spec::kMaxJoints || len != spec::kTargetsFixedSize + n * spec::kTargetsItemSize) return false;
+  out.n_joints = n;
+  for (std::size_t j = 0; j < n; ++j) {
+    out.raw[j] = get_i16le(p + spec::kTargetsFixedSize + j * spec::kTargetsItemSize + spec::kTargetsItemOffAngle);
+  }
+  return true;
+}
+
+std::size_t encode_status_payload(const ControllerStatus& s, uint8_t* out) {
+  out[spec::kStatusOffState] = s.state;
+  put_u32le(out + spec::kStatusOffLastAppliedSeq, s.last_applied_seq);
+  put_u32le(out + spec::kStatusOffApplied, s.applied);
+  put_u32le(out + spec::kStatusOffCrcErrors, s.crc_errors);
+  out[spec::kStatusOffFlags] = s.flags;
+  return spec::kStatusFixedSize;
+}
+
+bool decode_status_payload(const uint8_t* p, std::size_t len, ControllerStatus& out) {
+  if (len != spec::kStatusFixedSize) return false;
+  out.state = p[spec::kStatusOffState];
+  out.last_applied_seq = get_u32le(p + spec::kStatusOffLastAppliedSeq);
+  out.applied = get_u32le(p + spec::kStatusOffApplied);
+  out.crc_errors = get_u32le(p + spec::kStatusOffCrcErrors);
+  out.flags = p[spec::kStatusOffFlags];
+  return true;
+}
+
+std::size_t encode_ack(uint8_t leg, uint32_t seq, uint32_t ts_ms, uint8_t acked, uint8_t status, uint8_t* out) {
+  Frame f;
+  f.type = static_cast<uint8_t>(spec::MsgType::kAck);
+  f.leg = leg;
+  f.seq = seq;
+  f.timestamp_ms = ts_ms;
+  f.len = spec::kAckFixedSize;
+  f.payload[spec::kAckOffAckedType] = acked;
+  f.payload[spec::kAckOffStatus] = status;
+  return encode_frame(f, out, spec::kMaxFrame);
+}
+
+std::size_t encode_nack(uint8_t leg, uint32_t seq, uint32_t ts_ms, uint8_t reason, uint32_t expected, uint8_t* out) {
+  Frame f;
+  f.type = static_cast<uint8_t>(spec::MsgType::kNack);
+  f.leg = leg;
+  f.seq = seq;
+  f.timestamp_ms = ts_ms;
+  f.len = spec::kNackFixedSize;
+  f.payload[spec::kNackOffReason] = reason;
+  put_u32le(f.payload + spec::kNackOffExpectedSeq, expected);
+  return encode_frame(f, out, spec::kMaxFrame);
+}
+
+}  // namespace legfw
