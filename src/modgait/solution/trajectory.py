@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import ValidationError
 
-from modgait import __version__
+from modgait._version import __version__
 from modgait.core.errors import UserError
 from modgait.core.jsonsafe import json_safe
 from modgait.core.trajectory_file import Limits, Trajectory, load_trajectory, save_trajectory

@@ -1,0 +1,199 @@
+"""The public Python API: evaluate a gait, run an optimisation, load a run; results are pandas and typed objects.
+
+``import modgait`` exposes these three functions (``modgait.evaluate``, ``modgait.optimize``,
+``modgait.load_run``) and the types they return; they do what the CLI commands of the same names do, with the
+same validation (a bad value raises ``modgait.core.errors.UserError`` naming the field). Example::
+
+    import modgait
+    r = modgait.evaluate("quadruped", "trot", params={"H": 0.2}, sim={"max_walk_s": 4})
+    r.objectives                          # {'speed': ..., 'stability': ..., 'load': ...}
+    run = modgait.optimize("quadruped", "trot", out="runs/q", pop_size=24, generations=3)
+    run.pareto.head()                     # a DataFrame: eval_id, objectives, metrics, gait parameters
+    run.knee()["eval_id"]                 # the knee point (the report's and `modgait pick`'s rule)
+
+This module sits above every layer (only the top-level package and users import it); see docs/api.md.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from modgait.analysis.pareto import PickRequest, knee_index, pick
+from modgait.analysis.runs import RunData
+from modgait.analysis.runs import load_run as _load_run_data
+from modgait.core.errors import UserError
+from modgait.gait.params import check_in_bounds, parse_params, variable_names
+from modgait.objectives.metrics import Metrics
+from modgait.objectives.table import OBJECTIVES
+from modgait.problem.config import ProblemConfig, parse_problem
+from modgait.problem.evaluator import Evaluator
+from modgait.problem.optimize_config import OptimizeConfig, fit_partitions, parse_optimize
+from modgait.robot.assembly import build_robot
+from modgait.sim.trace import Trace
+from modgait.store.runstore import RunStore
+
+__all__ = ["EvaluationResult", "Run", "evaluate", "load_run", "optimize", "problem_config"]
+
+
+def problem_config(robot: str = "hexapod", gait: str = "tripod", terrain: str | dict[str, Any] = "flat", *,
+            engine: str = "mujoco", phases: list[float] | None = None, sim: dict[str, Any] | None = None,
+            objective_settings: dict[str, Any] | None = None) -> ProblemConfig:
+    """A validated ProblemConfig: robot (preset or TOML path), gait pattern, terrain kind or table, engine,
+    and optional ``[sim]`` / ``[objectives]`` tables with the config file's keys, e.g. ``sim={"max_walk_s": 5}``,
+    ``objective_settings={"torque_max_nm": 10}``."""
+    data: dict[str, Any] = {"robot": robot, "engine": engine, "gait": {"pattern": gait}}
+    if phases is not None:
+        data["gait"]["phases"] = list(phases)
+    data["terrain"] = {"kind": terrain} if isinstance(terrain, str) else dict(terrain)
+    if sim:
+        data["sim"] = dict(sim)
+    if objective_settings:
+        data["objectives"] = dict(objective_settings)
+    return parse_problem(data, "modgait.problem_config()")
+
+
+@dataclass
+class EvaluationResult:
+    """One simulated gait: its problem, parameters, metrics (objectives, constraint, success) and, if kept, trace."""
+
+    problem: ProblemConfig
+    params: dict[str, float]
+    metrics: Metrics
+    period_s: float
+    trace: Trace | None = None
+
+    @property
+    def objectives(self) -> dict[str, float]:
+        """speed, stability and load (the optimised objectives, natural values)."""
+        return {k: float(getattr(self.metrics, k)) for k in OBJECTIVES}
+
+    def to_series(self) -> pd.Series:
+        """Every scalar metric and gait parameter as one pandas Series."""
+        d = {k: v for k, v in self.metrics.to_dict().items() if not isinstance(v, list | dict)}
+        return pd.Series({**d, **self.params, "period_s": self.period_s})
+
+    def trace_frame(self) -> pd.DataFrame:
+        """The trace's main time series (one row per control step): time, CoM, base height, joint load sum|F|/W."""
+        if self.trace is None:
+            raise UserError("trace_frame: evaluate(..., keep_trace=True) keeps the trace")
+        tr = self.trace
+        t = np.arange(tr.n_steps) * tr.dt
+        weight = build_weight(self.problem)
+        return pd.DataFrame({"t_s": t, "com_x_m": tr.com[:, 0], "com_y_m": tr.com[:, 1], "com_z_m": tr.com[:, 2],
+                             "base_z_m": tr.base_pos[:, 2],
+                             "load": np.linalg.norm(tr.joint_force, axis=-1).sum(-1) / weight,
+                             "walking": np.arange(tr.n_steps) >= tr.walk_start})
+
+
+def build_weight(cfg: ProblemConfig) -> float:
+    """The robot's weight (N) for a problem."""
+    return build_robot(cfg.robot).weight_n()
+
+
+def evaluate(robot: str | ProblemConfig = "hexapod", gait: str = "tripod", terrain: str | dict[str, Any] = "flat",
+             params: Mapping[str, float | Sequence[float]] | None = None, *, keep_trace: bool = False,
+             **problem_tables: Any) -> EvaluationResult:
+    """Simulate one gait and score it (``modgait evaluate``).
+
+    `robot` is a preset / robot TOML path (then `gait`, `terrain` and the keyword tables of `problem_config()` build the
+    problem) or a ready ProblemConfig. `params` overrides the mid-range gait: ``{"L": 0.2, "H": 0.15}``, one leg
+    ``{"L3": 0.1}``, or per-leg lists ``{"V": [...]}``.
+    """
+    cfg = robot if isinstance(robot, ProblemConfig) else problem_config(robot, gait, terrain, **problem_tables)
+    ev = Evaluator(cfg)
+    x = ev.default_x()
+    if params:
+        expr = []  # the --set form, one exact repr per value (per-leg lists become L1=..., L2=...)
+        for k, v in params.items():
+            values = [v] if isinstance(v, int | float) else list(v)
+            expr += [f"{k}={float(values[0])!r}"] if len(values) == 1 else [
+                f"{k}{i + 1}={float(vi)!r}" for i, vi in enumerate(values)]
+        x = parse_params(ev.robot.n_legs, x, ",".join(expr), None)
+    check_in_bounds(x, cfg.gait.bounds, ev.pattern)
+    plan = ev.plan(x)
+    res = ev.run_targets(plan.q_target, plan.schedule.walk_start, plan.timing.period_s, plan.clamped,
+                         keep_trace=keep_trace)
+    names = variable_names(ev.robot.n_legs)
+    return EvaluationResult(cfg, dict(zip(names, [float(v) for v in x], strict=True)), res.metrics,
+                            plan.timing.period_s, res.trace)
+
+
+@dataclass
+class Run:
+    """A stored optimisation run: its problem and settings, the Pareto set, every evaluation, picking."""
+
+    path: Path
+    problem: ProblemConfig
+    config: OptimizeConfig
+    pareto: pd.DataFrame  # one row per Pareto solution: eval_id, objectives, metrics, gait parameters
+    variables: list[str]
+    complete: bool
+    n_evaluations: int
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, data: RunData) -> Run:
+        """A Run from the analyses' RunData."""
+        return cls(data.run_dir, data.problem, data.optimize, data.pareto.reset_index(drop=True), data.variables,
+                   data.complete, data.n_evaluations, data.meta)
+
+    def evaluations(self, feasible_only: bool = False) -> pd.DataFrame:
+        """Every evaluation of the run (one row each), as ``modgait export`` writes them."""
+        with RunStore(self.path) as st:
+            return st.evaluations(feasible_only=feasible_only)
+
+    def knee(self) -> pd.Series:
+        """The knee point of the Pareto set (closest to the ideal point after min-max normalisation)."""
+        return self.pareto.iloc[knee_index(self.pareto)]
+
+    def pick(self, prefer: str | None = None, weights: tuple[float, float, float] | None = None,
+             min_speed: float | None = None, min_stability: float | None = None, max_load: float | None = None,
+             success_only: bool = False) -> pd.Series:
+        """One Pareto solution by priority: the rule of ``modgait pick`` and the report (docs/analysis.md)."""
+        return pick(self.pareto, PickRequest(prefer=prefer, weights=weights, min_speed=min_speed,
+                                             min_stability=min_stability, max_load=max_load,
+                                             success_only=success_only))
+
+    def params(self, eval_id: int) -> dict[str, float]:
+        """The gait parameters of evaluation `eval_id` (for ``evaluate(params=...)``)."""
+        with RunStore(self.path) as st:
+            sol = st.solution(int(eval_id))
+        return dict(zip(self.variables, [float(v) for v in sol.x], strict=True))
+
+    def evaluate(self, eval_id: int, keep_trace: bool = False) -> EvaluationResult:
+        """Re-simulate one solution of the run on the run's problem."""
+        p = self.params(eval_id)
+        return evaluate(self.problem, params=p, keep_trace=keep_trace)
+
+
+def optimize(robot: str | OptimizeConfig = "hexapod", gait: str = "tetrapod", terrain: str | dict[str, Any] = "flat",
+             *, out: str | Path, progress: bool = False, pop_size: int = 91, generations: int = 10,
+             seed: int = 1, objectives: tuple[str, ...] = OBJECTIVES, runner: str = "processes", workers: int = 0,
+             **problem_tables: Any) -> Run:
+    """Run NSGA-III into the run folder `out` (``modgait optimize``; an identical finished run there is reused).
+
+    `robot` is a preset / robot TOML path (with `gait`, `terrain` and `problem_config()`'s keyword tables) or a ready
+    OptimizeConfig. Partitions follow the population (the largest Das-Dennis set that fits it).
+    """
+    from modgait.optimize.run import run_optimization  # deferred: pymoo loads only for an optimisation
+
+    if isinstance(robot, OptimizeConfig):
+        cfg = robot
+    else:
+        prob = problem_config(robot, gait, terrain, **problem_tables)
+        cfg = parse_optimize({"objectives": tuple(objectives), "pop_size": pop_size, "generations": generations,
+                              "seed": seed, "runner": runner, "workers": workers,
+                              "partitions": fit_partitions(len(objectives), pop_size)}, prob, "modgait.optimize()")
+    summary = run_optimization(cfg, Path(out), progress=progress)
+    return load_run(summary.run_dir)
+
+
+def load_run(path: str | Path) -> Run:
+    """Open a run folder (or its run.sqlite) written by ``optimize``."""
+    return Run.of(_load_run_data(Path(path)))
