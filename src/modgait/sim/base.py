@@ -5,7 +5,7 @@ from __future__ import annotations
 import importlib
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,6 +18,7 @@ from modgait.sim.trace import Trace
 from modgait.terrain.terrain import TerrainConfig
 
 MAX_WALK_S = 120.0  # the longest walking window one evaluation may simulate
+ContactName = Literal["fast", "reference"]  # MuJoCo contact models (sim/mjcf.CONTACT_MODELS, docs/engines.md)
 
 
 class SimSettings(BaseModel):
@@ -32,6 +33,8 @@ class SimSettings(BaseModel):
     cycles: float = Field(default=2.0, gt=0, le=20, description="gait cycles to simulate")
     max_walk_s: float = Field(default=20.0, gt=0, le=MAX_WALK_S, description="cap on the walking window")
     chunk: int = Field(default=16, ge=1, le=1024, description="rollouts per engine call (memory bound)")
+    contact: ContactName = Field(default="reference", description="MuJoCo contact model: fast | reference "
+                                 "(the settings before issue 15, kept for comparison); PyBullet has one")
 
     @property
     def dt(self) -> float:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -32,6 +33,29 @@ def _geom_attrs(g: Geom) -> dict[str, str]:
     return a
 
 
+@dataclass(frozen=True)
+class ContactModel:
+    """How MuJoCo detects and solves the robot-terrain contacts (the candidates and their numbers: docs/engines.md)."""
+
+    cone: str = "elliptic"  # friction cone; elliptic + impratio 10 hold a standing robot on a slope
+    impratio: float = 10.0  # friction-to-normal impedance ratio
+    tolerance: float = 1e-8  # Newton solver tolerance
+    noslip_iterations: int = 0
+    pairs: bool = False  # explicit robot-terrain geom pairs instead of broad- and mid-phase collision detection
+    islands: bool = True  # MuJoCo's constraint islands (one island anyway when the legs share the base)
+
+
+CONTACT_MODELS: dict[str, ContactModel] = {
+    "reference": ContactModel(),  # the model as generated before issue 15
+    "fast": ContactModel(pairs=True, islands=False),
+}
+
+
+def contact_model(name: str) -> ContactModel:
+    """The contact model called `name` (SimSettings.contact)."""
+    return CONTACT_MODELS[name]
+
+
 def foot_friction(robot: MultiBody, terrain: TerrainConfig) -> float:
     """Effective foot-ground friction: terrain coefficient times the feet's (mean) module coefficient."""
     return terrain.friction * float(np.mean([leg.foot_friction for leg in robot.legs]))
@@ -42,12 +66,23 @@ def front_foot_x(robot: MultiBody) -> float:
     return max(leg.stand_foot_base[0] for leg in robot.legs)
 
 
-def to_mjcf(robot: MultiBody, terrain: TerrainConfig, dt: float, substeps: int = 1) -> str:
-    """MuJoCo XML of the robot on its terrain, with joint force/torque, contact, CoM and foot sensors."""
+def to_mjcf(robot: MultiBody, terrain: TerrainConfig, dt: float, substeps: int = 1, contact: str = "reference") -> str:
+    """MuJoCo XML of the robot on its terrain, with joint force/torque, contact, CoM and foot sensors.
+
+    `contact` names the contact model (CONTACT_MODELS); "reference" writes the model exactly as before it existed.
+    """
+    cm = contact_model(contact)
     root = ET.Element("mujoco", model=robot.name)
     ET.SubElement(root, "compiler", angle="radian", inertiafromgeom="false", autolimits="true")
-    ET.SubElement(root, "option", timestep=_f(dt / substeps), integrator="implicitfast",
-                  gravity=_f(terrain.gravity()), cone="elliptic", impratio="10")
+    opt = {"timestep": _f(dt / substeps), "integrator": "implicitfast", "gravity": _f(terrain.gravity()),
+           "cone": cm.cone, "impratio": f"{cm.impratio:g}"}
+    if cm.tolerance != ContactModel.tolerance:
+        opt["tolerance"] = f"{cm.tolerance:g}"
+    if cm.noslip_iterations:
+        opt["noslip_iterations"] = str(cm.noslip_iterations)
+    option = ET.SubElement(root, "option", opt)
+    if not cm.islands:
+        ET.SubElement(option, "flag", island="disable")
     ET.SubElement(root, "size", memory="20M")
     vis = ET.SubElement(root, "visual")
     ET.SubElement(vis, "global", offwidth="1920", offheight="1080")
@@ -60,8 +95,12 @@ def to_mjcf(robot: MultiBody, terrain: TerrainConfig, dt: float, substeps: int =
     ET.SubElement(world, "light", pos="0 0 4", dir="0 0 -1", directional="true")
     mu = foot_friction(robot, terrain)
     ground = ET.SubElement(world, "body", name="terrain")
-    gattr = {"contype": "1", "conaffinity": "2", "priority": "1", "friction": f"{mu:.6g} 0.005 0.0001",
-             "condim": "3"}
+    friction = f"{mu:.6g} 0.005 0.0001"
+    gattr = {"contype": "1", "conaffinity": "2", "priority": "1", "friction": friction, "condim": "3"}
+    rattr = {"contype": "2", "conaffinity": "1", "condim": "3"}  # robot geoms: collide with the terrain only
+    if cm.pairs:  # the same contacts, listed: every robot geom with every terrain geom, nothing else tested
+        gattr.update(contype="0", conaffinity="0")
+        rattr.update(contype="0", conaffinity="0")
     ET.SubElement(ground, "geom", {"name": "ground", "type": "plane", "size": "30 30 0.1", "material": "grid", **gattr})
     if terrain.kind == "step":
         x0 = step_edge_x(terrain, front_foot_x(robot))
@@ -86,7 +125,7 @@ def to_mjcf(robot: MultiBody, terrain: TerrainConfig, dt: float, substeps: int =
                           armature=_f(j.armature_kgm2), damping="0", limited="true")
         ET.SubElement(el, "inertial", pos=_f(b.com), mass=_f(b.mass_kg), fullinertia=_f(b.inertia))
         for g in b.geoms:
-            ET.SubElement(el, "geom", {"contype": "2", "conaffinity": "1", "condim": "3", **_geom_attrs(g)})
+            ET.SubElement(el, "geom", {**rattr, **_geom_attrs(g)})
             if g.is_foot:
                 ET.SubElement(el, "site", name=g.name + "_site", pos=_f(g.pos), size="0.005")
         if bi in joint_of_body:
@@ -96,6 +135,8 @@ def to_mjcf(robot: MultiBody, terrain: TerrainConfig, dt: float, substeps: int =
             add_body(el, c)
 
     add_body(world, 0)
+    if cm.pairs:
+        _contact_pairs(root, robot, world, friction)
     act = ET.SubElement(root, "actuator")
     for j in robot.joints:
         ET.SubElement(act, "position", name=j.name + "_servo", joint=j.name, kp=_f(j.kp), kv=_f(j.kd),
@@ -120,3 +161,16 @@ def to_mjcf(robot: MultiBody, terrain: TerrainConfig, dt: float, substeps: int =
                   reduce="mindist")
     ET.indent(root)
     return ET.tostring(root, encoding="unicode")
+
+
+def _contact_pairs(root: ET.Element, robot: MultiBody, world: ET.Element, friction: str) -> None:
+    """Explicit pairs: each robot geom with each terrain geom, with the contact parameters the terrain's priority
+    gives a detected contact (its friction, condim 3, default solref/solimp), so the contacts are the same."""
+    mu, spin, roll = friction.split()
+    terrain = [g.get("name", "") for g in world.iter("geom") if g.get("name") in ("ground", "step")]
+    contact = ET.SubElement(root, "contact")
+    for t in terrain:
+        for b in robot.bodies:
+            for g in b.geoms:
+                ET.SubElement(contact, "pair", geom1=t, geom2=g.name, condim="3",
+                              friction=f"{mu} {mu} {spin} {roll} {roll}")

@@ -34,7 +34,7 @@ class MujocoBackend(Backend):
     def __init__(self, robot: MultiBody, terrain: TerrainConfig, settings: SimSettings,
                  q_stand: NDArray[np.float64]) -> None:
         super().__init__(robot, terrain, settings, q_stand)
-        self.xml = to_mjcf(robot, terrain, settings.dt, settings.substeps)
+        self.xml = to_mjcf(robot, terrain, settings.dt, settings.substeps, settings.contact)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         m = self.model
         self._qadr = np.array([m.jnt_qposadr[m.joint(j.name).id] for j in robot.joints])
