@@ -45,7 +45,7 @@ def _contacts(m: mujoco.MjModel, d: mujoco.MjData) -> list[tuple[int, int, float
 @pytest.mark.parametrize("kind", ["flat", "step"])
 def test_fast_model_finds_every_contact_the_reference_finds(kind: str) -> None:
     """Random poses near and into the terrain (feet, shins, motors, body; shins against the step riser)."""
-    terrain = TerrainConfig(kind=kind)
+    terrain = TerrainConfig.model_validate({"kind": kind})
     ref, fast = _model("hexapod", terrain, "reference"), _model("hexapod", terrain, "fast")
     assert fast.npair == (2 if kind == "step" else 1) * sum(
         1 for i in range(fast.ngeom) if fast.geom_bodyid[i] != fast.body("terrain").id)
