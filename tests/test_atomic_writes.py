@@ -107,6 +107,8 @@ def test_no_write_outside_the_atomic_writer() -> None:
             continue
         for line, what in _calls(ast.parse(p.read_text(encoding="utf-8"))):
             found.append(f"{p.relative_to(SRC)}:{line}: {what}")
-    # os.devnull is opened for writing to silence a C library banner: not a file modgait writes
-    found = [f for f in found if not f.startswith("sim/pybullet_backend.py") or "open for writing" not in f]
+    # not files modgait writes: os.devnull opened to silence a C library's banner, and the empty probe file that
+    # checks an output folder is writable before the work (removed at once)
+    found = [f for f in found if not (f.startswith("sim/pybullet_backend.py") and "open for writing" in f)
+             and not (f.startswith("core/outputs.py") and f.endswith("mkstemp"))]
     assert found == []

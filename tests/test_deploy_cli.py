@@ -6,21 +6,39 @@ import subprocess
 import sys
 import tty
 
+import pytest
+
 from modgait.core.trajectory_file import save_trajectory
 from modgait.deploy.ports import FdPort
+from modgait.gait.params import parse_params
+from modgait.problem.config import ProblemConfig
+from modgait.problem.evaluator import Evaluator
+from modgait.solution.trajectory import build_trajectory
 from modgait.testing.fake_controller import FakeLegController
 from modgait.testing.synthetic import synthetic_trajectory
 
 CLI = [sys.executable, "-m", "modgait", "deploy"]
 
 
-def test_dry_run_encodes_every_frame(tmp_path):
-    path = tmp_path / "t.json"
-    save_trajectory(synthetic_trajectory(n_samples=20), path)
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    """A quadruped trot exported at 100 Hz (a gait that stands: deploy re-simulates it without --force)."""
+    ev = Evaluator(ProblemConfig(robot="quadruped", gait={"pattern": "trot"}, sim={"cycles": 1.0}))
+    x = parse_params(4, ev.default_x(), "L=0.1,V=0.15,beta=0.6", None)
+    traj = build_trajectory(ev, x, 100.0, ev.evaluate(x[None])[0].metrics.to_dict())
+    path = tmp_path_factory.mktemp("deploy") / "t.json"
+    save_trajectory(traj, path)
+    return path, traj
+
+
+def test_dry_run_encodes_every_frame(exported):
+    path, traj = exported
     res = subprocess.run([*CLI, str(path), "--dry-run", "--json"], capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
-    assert out["ok"] and out["dry_run"] and out["samples"] == 20 and out["frames_encoded"] >= 20 * 6
+    assert out["ok"] and out["dry_run"] and out["samples"] == traj.n_samples
+    assert out["frames_encoded"] == 4 * (traj.n_samples + 2) and out["robot"] == "quadruped"
+    assert 0 < out["margins"]["torque_ratio"] < 1 and out["warnings"] == []
 
 
 def test_unsafe_trajectory_refused_without_force(tmp_path):
@@ -30,21 +48,21 @@ def test_unsafe_trajectory_refused_without_force(tmp_path):
     assert res.returncode == 2 and "Traceback" not in res.stderr and "--force" in res.stderr
     res = subprocess.run([*CLI, str(path), "--dry-run", "--force"], capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stderr
+    assert "'fell' is true" in res.stderr and "deployed anyway (--force)" in res.stderr
 
 
-def test_streams_to_a_fake_controller_over_a_pty(tmp_path):
+def test_streams_to_a_fake_controller_over_a_pty(exported):
+    path, traj = exported
     master, slave = os.openpty()
     tty.setraw(slave)
-    path = tmp_path / "t.json"
-    save_trajectory(synthetic_trajectory(n_legs=2, n_samples=10), path)
-    ctrl = FakeLegController(FdPort(master), drop_every=4)
-    th = ctrl.start_thread(timeout_s=30.0)
+    ctrl = FakeLegController(FdPort(master), drop_every=29)
+    th = ctrl.start_thread(timeout_s=60.0)
     res = subprocess.run([*CLI, str(path), "--port", os.ttyname(slave), "--json"], capture_output=True,
-                         text=True, timeout=60)
+                         text=True, timeout=90)
     ctrl.stop()
     th.join(5)
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
-    assert out["ok"] and out["samples_sent"] == 10 and out["retransmissions"] > 0
+    assert out["ok"] and out["samples_sent"] == traj.n_samples and out["retransmissions"] > 0
     report = ctrl.report()
-    assert isinstance(report, dict)
+    assert all(len(report["applied"][str(leg)]) == traj.n_samples for leg in traj.legs)

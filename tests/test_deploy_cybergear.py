@@ -47,7 +47,7 @@ from modgait.deploy.ports import FdPort
 from modgait.deploy.session import deploy_trajectory, emergency_stop
 from modgait.testing.fake_controller import FakeLegController
 from modgait.testing.fake_cybergear import FakeCyberGearMotor
-from modgait.testing.synthetic import synthetic_trajectory
+from modgait.testing.synthetic import synthetic_trajectory, unsimulated_feasibility
 
 ANGLE_LSB = (P_MAX - P_MIN) / 65535
 
@@ -189,15 +189,16 @@ def test_serial_to_can_end_to_end():
     master, slave = os.openpty()
     tty.setraw(slave)
     port = serial.serial_for_url(os.ttyname(slave), baudrate=921600, timeout=0.002)
-    traj = synthetic_trajectory(n_legs=1, n_samples=15)
+    traj = synthetic_trajectory(n_legs=4, n_samples=15)
     cg = CyberGearBus(bus, [1, 2, 3], can_timeout_s=5.0, reply_timeout_s=0.5)
     ctl = FakeLegController(port, motors={1: cg})
     ctl.start_thread(timeout_s=10)
     try:
         host = FdPort(master)
-        summary = deploy_trajectory(traj, host, realtime=False, ack_timeout_s=0.2)
+        summary = deploy_trajectory(traj, host, realtime=False, ack_timeout_s=0.2,
+                                    feasibility=unsimulated_feasibility(traj))
         assert summary.ok, summary.error
-        last = traj.q_rad[-1]
+        last = traj.q_rad[-1, traj.leg_columns(1)]  # leg 1 drives the CAN motors
         for m, q in zip(motors, last, strict=True):
             assert len(m.commands) == traj.n_samples
             assert math.isclose(m.angle_rad, q, abs_tol=ANGLE_LSB + 1e-3)

@@ -14,12 +14,13 @@ import serial
 import modgait
 from modgait.cli.deploy import parse_legs_map
 from modgait.core.errors import UserError
+from modgait.deploy.checks import check_trajectory
 from modgait.deploy.ports import FdPort
 from modgait.deploy.protocol import ANGLE_SCALE_RAD
 from modgait.deploy.session import DeployInterrupted, deploy_trajectory, emergency_stop, plan_legs
 from modgait.deploy.streamer import LegStreamer
 from modgait.testing.fake_controller import FakeLegController
-from modgait.testing.synthetic import synthetic_trajectory
+from modgait.testing.synthetic import synthetic_trajectory, unsimulated_feasibility
 
 FAULTS = dict(drop_every=11, corrupt_every=13, drop_ack_every=17, corrupt_ack_every=19, drop_byte_every=997)
 FAST = dict(realtime=False, ack_timeout_s=0.01, max_retries=12)
@@ -49,8 +50,17 @@ def pty_pair():
     p.close()
 
 
+def _plans(traj):
+    return plan_legs(check_trajectory(traj, feasibility=unsimulated_feasibility(traj)))
+
+
+def _deploy(traj, *args, **kw):
+    """deploy_trajectory with a stand-in feasibility (these tests are about the link, not the physics)."""
+    return deploy_trajectory(traj, *args, feasibility=unsimulated_feasibility(traj), **kw)
+
+
 def _assert_exactly_once_in_order(applied, traj, legs=None) -> None:
-    plans, _, _ = plan_legs(traj)
+    plans = _plans(traj)
     for leg in legs or traj.legs:
         got = applied[leg]
         seqs = [a.seq for a in got]
@@ -66,7 +76,7 @@ def _run_thread_controller(pair, traj, faults, **deploy_kw):
     ctl = FakeLegController(port, **faults)
     ctl.start_thread(timeout_s=15)
     try:
-        summary = deploy_trajectory(traj, pair.host, **{**FAST, **deploy_kw})
+        summary = _deploy(traj, pair.host, **{**FAST, **deploy_kw})
         confirmed = emergency_stop(pair.host, legs=traj.legs)
         ctl.join()
     finally:
@@ -76,17 +86,17 @@ def _run_thread_controller(pair, traj, faults, **deploy_kw):
 
 
 def test_pty_clean_link(pty_pair):
-    traj = synthetic_trajectory(n_legs=3, n_samples=40)
+    traj = synthetic_trajectory(n_legs=4, n_samples=40)
     ctl, summary, confirmed = _run_thread_controller(pty_pair, traj, {}, ack_timeout_s=0.5)
     assert summary.ok, summary.error
-    assert summary.retransmissions == 0 and summary.acks == 3 * (40 + 2)
+    assert summary.retransmissions == 0 and summary.acks == 4 * (40 + 2)
     _assert_exactly_once_in_order(ctl.applied, traj)
-    assert ctl.estopped and confirmed == [1, 2, 3]
+    assert ctl.estopped and confirmed == [1, 2, 3, 4]
     assert all(s == "ESTOPPED" for s in ctl.report()["states"].values())
 
 
 def test_pty_recovers_from_dropped_and_corrupted_frames(pty_pair):
-    traj = synthetic_trajectory(n_legs=2, n_samples=40)
+    traj = synthetic_trajectory(n_legs=4, n_samples=40)
     ctl, summary, _ = _run_thread_controller(pty_pair, traj, FAULTS)
     assert summary.ok, summary.error
     f = ctl.faults
@@ -112,7 +122,7 @@ def _read_line(stream, timeout_s: float) -> str:
 
 
 def test_pty_subprocess_controller_with_faults_and_estop(pty_pair, tmp_path):
-    traj = synthetic_trajectory(n_legs=2, n_samples=30)
+    traj = synthetic_trajectory(n_legs=4, n_samples=30)
     report = tmp_path / "report.json"
     src = str(Path(modgait.__file__).resolve().parents[1])
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([src, os.environ.get("PYTHONPATH", "")])}
@@ -122,7 +132,7 @@ def test_pty_subprocess_controller_with_faults_and_estop(pty_pair, tmp_path):
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, env=env)
     try:
         assert _read_line(proc.stdout, 10.0) == "READY"
-        summary = deploy_trajectory(traj, pty_pair.host, **FAST)
+        summary = _deploy(traj, pty_pair.host, **FAST)
         assert summary.ok, summary.error
         assert summary.retransmissions > 0 and summary.nacks > 0
         confirmed = emergency_stop(pty_pair.host, legs=traj.legs)
@@ -134,7 +144,7 @@ def test_pty_subprocess_controller_with_faults_and_estop(pty_pair, tmp_path):
     rep = json.loads(report.read_text())
     assert rep["estopped"] and confirmed  # at least one ESTOP copy was acked
     assert rep["faults"]["frames_dropped"] > 0 and rep["decoder"]["crc_errors"] > 0
-    plans, _, _ = plan_legs(traj)
+    plans = _plans(traj)
     for leg in traj.legs:
         got = rep["applied"][str(leg)]
         seqs = [a["seq"] for a in got]
@@ -143,7 +153,7 @@ def test_pty_subprocess_controller_with_faults_and_estop(pty_pair, tmp_path):
 
 
 def test_keyboard_interrupt_sends_estop(pty_pair):
-    traj = synthetic_trajectory(n_legs=2, n_samples=40)
+    traj = synthetic_trajectory(n_legs=4, n_samples=40)
     port = pty_pair.controller_port()
     ctl = FakeLegController(port)
     ctl.start_thread(timeout_s=15)
@@ -154,24 +164,24 @@ def test_keyboard_interrupt_sends_estop(pty_pair):
 
     try:
         with pytest.raises(DeployInterrupted) as ei:
-            deploy_trajectory(traj, pty_pair.host, on_sample=on_sample, **FAST)
+            _deploy(traj, pty_pair.host, on_sample=on_sample, **FAST)
         ctl.join()
     finally:
         ctl.shutdown()
         port.close()
     s = ei.value.summary
-    assert s.estopped and s.estop_confirmed == [1, 2] and not s.ok
+    assert s.estopped and s.estop_confirmed == [1, 2, 3, 4] and not s.ok and ei.value.signum == 2
     assert ctl.estopped and all(len(v) == 10 for v in ctl.applied.values())
 
 
 def test_estop_latches_controller(pty_pair):
-    traj = synthetic_trajectory(n_legs=1, n_samples=5)
+    traj = synthetic_trajectory(n_legs=4, n_samples=5)
     port = pty_pair.controller_port()
     ctl = FakeLegController(port)
     ctl.start_thread(timeout_s=5, linger_s=1.0)  # keep serving for a while after ESTOP
     try:
         assert emergency_stop(pty_pair.host, legs=[1]) == [1]
-        summary = deploy_trajectory(traj, pty_pair.host, **{**FAST, "ack_timeout_s": 0.5})
+        summary = _deploy(traj, pty_pair.host, **{**FAST, "ack_timeout_s": 0.5})
         assert not summary.ok and "ESTOPPED" in (summary.error or "")
         assert summary.retransmissions == 0  # a refusal is not retried
     finally:
@@ -181,7 +191,7 @@ def test_estop_latches_controller(pty_pair):
 
 
 def test_link_failure_reports_error_and_estops(pty_pair):
-    traj = synthetic_trajectory(n_legs=2, n_samples=10)
+    traj = synthetic_trajectory(n_legs=4, n_samples=10)
     ctl, summary, _ = _run_thread_controller(pty_pair, traj, {"drop_every": 1}, max_retries=2)
     assert not summary.ok and "no ACK for START" in (summary.error or "")
     assert summary.estopped and summary.retransmissions >= 2 and summary.timeouts > summary.retransmissions
@@ -194,12 +204,13 @@ def test_realtime_pacing_and_legs_map_routing():
     ca, cb = FakeLegController(pa), FakeLegController(pb)
     ca.start_thread(timeout_s=10)
     cb.start_thread(timeout_s=10)
-    traj = synthetic_trajectory(n_legs=2, n_samples=20, rate_hz=100.0)
+    traj = synthetic_trajectory(n_legs=4, n_samples=20, rate_hz=100.0)
+    routes = {1: a.host, 2: b.host, 3: a.host, 4: b.host}
     try:
-        summary = deploy_trajectory(traj, legs_map={1: a.host, 2: b.host}, realtime=True, ack_timeout_s=0.02)
+        summary = _deploy(traj, legs_map=routes, realtime=True, ack_timeout_s=0.02)
         assert summary.ok, summary.error
         assert 0.18 <= summary.duration_s < 2.0
-        emergency_stop(legs_map={1: a.host, 2: b.host})
+        emergency_stop(legs_map=routes)
         ca.join()
         cb.join()
     finally:
@@ -209,47 +220,59 @@ def test_realtime_pacing_and_legs_map_routing():
         pb.close()
         a.close()
         b.close()
-    assert set(ca.applied) == {1} and set(cb.applied) == {2}
-    _assert_exactly_once_in_order(ca.applied, traj, legs=[1])
-    _assert_exactly_once_in_order(cb.applied, traj, legs=[2])
+    assert set(ca.applied) == {1, 3} and set(cb.applied) == {2, 4}
+    _assert_exactly_once_in_order(ca.applied, traj, legs=[1, 3])
+    _assert_exactly_once_in_order(cb.applied, traj, legs=[2, 4])
 
 
-def test_targets_are_clamped_to_limits(pty_pair):
-    traj = synthetic_trajectory(n_legs=1, n_samples=20, amplitude_rad=2.0)  # limits are +-1.5
-    ctl, summary, _ = _run_thread_controller(pty_pair, traj, {}, ack_timeout_s=0.5)
-    assert summary.ok and summary.clamped > 0 and summary.nacks == 0
-    assert "clamped" in " ".join(summary.warnings)
-    angles = np.array([a.angles_rad for a in ctl.applied[1]])
-    assert np.max(np.abs(angles)) <= 1.5 + ANGLE_SCALE_RAD
-    assert np.isclose(np.max(np.abs(angles)), 1.5, atol=ANGLE_SCALE_RAD)
+def test_targets_outside_the_robot_range_are_refused_before_the_first_frame(pty_pair):
+    traj = synthetic_trajectory(n_legs=4, n_samples=20)
+    traj.q_rad[1:, 0] = 15.0 * (-1.0) ** np.arange(19)  # +-15 rad every 10 ms on a +-60 deg (1.047 rad) yaw joint
+    traj.limits.position_rad[:] = [-16.0, 16.0]  # the file claims more than the robot allows: not trusted
+    traj.limits.velocity_rad_s = traj.limits.torque_nm = 1e9
+    port = pty_pair.controller_port()
+    ctl = FakeLegController(port)
+    ctl.start_thread(timeout_s=2)
+    try:
+        for force in (False, True):  # --force never exceeds the catalogue ranges
+            with pytest.raises(UserError, match=r"t=0\.0100 s \(row 1\): leg 1 joint leg1_yaw at 15 rad is outside "
+                               r"the allowed range \[-1\.0472, 1\.0472\] rad \(robot 'quadruped' range\)"):
+                _deploy(traj, pty_pair.host, force=force, **FAST)
+    finally:
+        ctl.join()
+        port.close()
+    assert ctl.faults.frames_received == 0 and ctl.applied == {}
 
 
 def test_dry_run_summary_opens_no_port():
     traj = synthetic_trajectory(n_legs=6, n_samples=25)
-    s = deploy_trajectory(traj, "/dev/does-not-exist", dry_run=True)
+    s = _deploy(traj, "/dev/does-not-exist", dry_run=True)
     assert s.ok and s.dry_run and s.frames_sent == 0
     assert s.frames_encoded == 6 * (25 + 2) and s.bytes_encoded > 0
-    assert s.samples == 25 and s.clamped == 0 and s.planned_duration_s == pytest.approx(0.25)
+    assert s.samples == 25 and s.planned_duration_s == pytest.approx(0.25)
     assert s.ports == {leg: "/dev/does-not-exist" for leg in range(1, 7)}
-    assert "dry run ok" in s.describe()
-    s2 = deploy_trajectory(traj, dry_run=True)  # no port needed
+    assert "dry run ok" in s.describe() and "checked against robot 'hexapod'" in s.describe()
+    s2 = _deploy(traj, dry_run=True)  # no port needed
     assert s2.ok and s2.ports == {}
 
 
-def test_refuses_fell_or_violating_trajectory_without_force():
+def test_refuses_fell_or_over_torque_trajectory_without_force():
     fell = synthetic_trajectory(n_samples=5, fell=True)
     with pytest.raises(UserError, match="'fell'.*--force"):
-        deploy_trajectory(fell, "loop://", dry_run=True)
-    bad = synthetic_trajectory(n_samples=5, torque_violation=0.3)
-    with pytest.raises(UserError, match="torque_violation.*--force"):
-        deploy_trajectory(bad, "loop://")
-    assert deploy_trajectory(bad, dry_run=True, force=True).ok
-    assert deploy_trajectory(fell, dry_run=True, force=True).ok
+        _deploy(fell, "loop://", dry_run=True)
+    ok = synthetic_trajectory(n_samples=5, torque_violation=-1.0)  # the file's verdict is not trusted ...
+    over = unsimulated_feasibility(ok, torque_nm=13.3)  # ... the re-derived demand is
+    with pytest.raises(UserError, match=r"demands 13\.3 N m .* above the allowed 12 N m .*torque_violation"):
+        deploy_trajectory(ok, "loop://", feasibility=over)
+    with pytest.raises(UserError, match="not re-derived.*--force"):
+        deploy_trajectory(ok, dry_run=True)  # no re-derived demand at all
+    assert deploy_trajectory(ok, dry_run=True, force=True, feasibility=over).ok
+    assert _deploy(fell, dry_run=True, force=True).ok
 
 
 def test_loop_url_without_controller_is_reported():
-    traj = synthetic_trajectory(n_legs=2, n_samples=5)
-    s = deploy_trajectory(traj, "loop://", **FAST)
+    traj = synthetic_trajectory(n_legs=4, n_samples=5)
+    s = _deploy(traj, "loop://", **FAST)
     assert not s.ok and "loopback" in (s.error or "") and s.estopped
 
 
@@ -262,24 +285,24 @@ def test_legs_map_parsing_and_port_errors():
     for bad in ("1", "x=loop://", "1=a,1=b", "0=a", ""):
         with pytest.raises(UserError, match="--legs-map"):
             parse_legs_map(bad)
-    traj = synthetic_trajectory(n_legs=2, n_samples=5)
+    traj = synthetic_trajectory(n_legs=4, n_samples=5)
     with pytest.raises(UserError, match="--port: leg 2 has no port"):
-        deploy_trajectory(traj, legs_map=parse_legs_map("1=loop://"))
+        _deploy(traj, legs_map=parse_legs_map("1=loop://"))
     with pytest.raises(UserError, match="--legs-map: leg 7"):
-        deploy_trajectory(traj, "loop://", legs_map=parse_legs_map("7=loop://"), dry_run=True)
+        _deploy(traj, "loop://", legs_map=parse_legs_map("7=loop://"), dry_run=True)
     with pytest.raises(UserError, match="--port: cannot open"):
-        deploy_trajectory(traj, "/dev/no-such-tty-modgait")
+        _deploy(traj, "/dev/no-such-tty-modgait")
     with pytest.raises(UserError, match="--legs-map: cannot open"):
-        deploy_trajectory(traj, "loop://", legs_map=parse_legs_map("2=/dev/no-such-tty-modgait"))
+        _deploy(traj, "loop://", legs_map=parse_legs_map("2=/dev/no-such-tty-modgait"))
 
 
 def test_status_and_ping(pty_pair):
-    traj = synthetic_trajectory(n_legs=1, n_samples=8)
+    traj = synthetic_trajectory(n_legs=4, n_samples=8)
     port = pty_pair.controller_port()
     ctl = FakeLegController(port)
     ctl.start_thread(timeout_s=10)
     try:
-        assert deploy_trajectory(traj, pty_pair.host, realtime=False, ack_timeout_s=0.5).ok
+        assert _deploy(traj, pty_pair.host, realtime=False, ack_timeout_s=0.5).ok
         st = LegStreamer({1: pty_pair.host}, ack_timeout_s=0.5)
         assert st.ping(1, timeout_s=1.0)
         status = st.request_status(1, timeout_s=1.0)

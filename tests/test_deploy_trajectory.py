@@ -15,7 +15,7 @@ from modgait.testing.synthetic import synthetic_trajectory
 
 
 def _example_dict() -> dict:
-    return synthetic_trajectory(n_legs=2, joints_per_leg=3, n_samples=5).to_dict()
+    return synthetic_trajectory(n_legs=4, n_samples=5).to_dict()
 
 
 def test_json_round_trip_is_exact(tmp_path):
@@ -44,8 +44,8 @@ def test_csv_round_trip_with_sidecar(tmp_path):
 def test_constructor_accepts_limits_dict_and_lists():
     d = _example_dict()
     traj = Trajectory(**{k: v for k, v in d.items()})
-    assert isinstance(traj.limits, Limits) and traj.q_rad.shape == (5, 6)
-    assert traj.legs == [1, 2] and traj.leg_columns(2) == [3, 4, 5]
+    assert isinstance(traj.limits, Limits) and traj.q_rad.shape == (5, 12)
+    assert traj.legs == [1, 2, 3, 4] and traj.leg_columns(2) == [3, 4, 5]
 
 
 def test_missing_key_names_the_field(tmp_path):
@@ -80,7 +80,7 @@ def test_missing_limit_key_and_bad_shapes(tmp_path):
     with pytest.raises(UserError, match="joint_leg"):
         load_trajectory(p)
     d = _example_dict()
-    d["limits"]["position_rad"] = [[1, 0]] * 6
+    d["limits"]["position_rad"] = [[1, 0]] * 12
     p.write_text(json.dumps(d))
     with pytest.raises(UserError, match="position_rad"):
         load_trajectory(p)

@@ -12,7 +12,7 @@ import typer
 
 from modgait.cli.app import app
 from modgait.core.errors import UserError
-from modgait.deploy import DeployInterrupted, deploy_trajectory, load_trajectory
+from modgait.deploy import DeployInterrupted, check_trajectory, deploy_trajectory, feasibility_from, load_trajectory
 
 
 def parse_legs_map(text: str) -> dict[int, str]:
@@ -43,25 +43,37 @@ def deploy(
     trajectory: Annotated[Path, typer.Argument(help="trajectory .json (or .csv with its .meta.json)")],
     port: Annotated[str | None, typer.Option("--port", help="pyserial port or URL for all legs")] = None,
     legs_map: Annotated[str | None, typer.Option("--legs-map", help="per-leg ports: 1=/dev/ttyUSB0,2=...")] = None,
-    dry_run: Annotated[bool, typer.Option("--dry-run", help="validate and encode every frame; open no port")] = False,
-    force: Annotated[bool, typer.Option("--force", help="send even if the gait fell or violates torque")] = False,
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="check and encode every frame; open no port")] = False,
+    force: Annotated[bool, typer.Option("--force", help="send even if the gait fell, exceeds the torque, velocity "
+                                        "or acceleration limits (never beyond the joint ranges)")] = False,
     json_out: Annotated[bool, typer.Option("--json", help="print the summary as JSON")] = False,
 ) -> None:
-    """Stream a trajectory to the leg controllers over USB serial (framed protocol, docs/protocol.md)."""
+    """Check a trajectory against its robot model, then stream it to the leg controllers (docs/safety.md)."""
     if port is None and legs_map is None and not dry_run:
         raise UserError("--port: give a serial port (or --legs-map, or --dry-run)")
     traj = load_trajectory(trajectory)
     ports = None if legs_map is None else parse_legs_map(legs_map)
+    check_trajectory(traj, force, kinematics_only=True)  # every sample against the robot, before simulating
+    feasibility = None
+    if isinstance(traj.extra.get("problem"), dict):
+        from modgait.solution.trajectory import demanded_torque  # deferred: the physics engine
+
+        feasibility = feasibility_from(demanded_torque(traj))
+    elif not force:
+        raise UserError("trajectory field 'extra.problem': missing, so the torque the trajectory demands cannot be "
+                        "re-derived by simulating it on the robot; refusing to deploy; nothing was sent; fix: export "
+                        "it with modgait export-trajectory, or pass --force")
     try:
-        summary = deploy_trajectory(traj, port=port, legs_map=ports, dry_run=dry_run, force=force)
+        summary = deploy_trajectory(traj, port=port, legs_map=ports, dry_run=dry_run, force=force,
+                                    feasibility=feasibility)
     except DeployInterrupted as exc:
         print(exc.summary.describe(), file=sys.stderr)
-        raise typer.Exit(130) from None
+        raise typer.Exit(128 + exc.signum) from None
     if json_out:
         print(json.dumps(dataclasses.asdict(summary), default=str))
     else:
-        print(summary.describe())
-        for w in summary.warnings:
-            print(f"warning: {w}", file=sys.stderr)
+        print(summary.describe(), file=sys.stdout if summary.ok else sys.stderr)
+    for w in summary.warnings:
+        print(f"warning: {w}", file=sys.stderr)
     if not summary.ok:
         raise typer.Exit(1)

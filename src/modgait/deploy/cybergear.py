@@ -19,12 +19,20 @@ from enum import IntEnum
 
 import can
 
-# ---- ranges (manual 4.1.2 / 4.1.3)
-P_MIN, P_MAX = -4.0 * math.pi, 4.0 * math.pi  # rad
-V_MIN, V_MAX = -30.0, 30.0  # rad/s
-KP_MIN, KP_MAX = 0.0, 500.0
-KD_MIN, KD_MAX = 0.0, 5.0
-T_MIN, T_MAX = -12.0, 12.0  # N m
+from modgait.deploy.motor import (  # the motor's ranges (manual 4.1.2 / 4.1.3)
+    DEFAULT_CAN_TIMEOUT_S,
+    KD_MAX,
+    KD_MIN,
+    KP_MAX,
+    KP_MIN,
+    P_MAX,
+    P_MIN,
+    T_MAX,
+    T_MIN,
+    V_MAX,
+    V_MIN,
+)
+
 TEMP_SCALE = 10.0  # feedback temperature = degC * 10
 U16_MAX = 0xFFFF
 
@@ -331,7 +339,7 @@ class CyberGearBus:
     bus: can.BusABC
     motor_ids: Sequence[int]
     host_id: int = 0x00
-    can_timeout_s: float = 0.1
+    can_timeout_s: float = DEFAULT_CAN_TIMEOUT_S
     can_timeout_index: int = PARAM_CAN_TIMEOUT
     can_timeout_unit_s: float = CAN_TIMEOUT_UNIT_S
     reply_timeout_s: float = 0.05

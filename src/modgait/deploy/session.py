@@ -1,18 +1,22 @@
-"""A deploy session: check and plan a trajectory per leg, dry-run or stream it, ESTOP on failure or Ctrl-C."""
+"""A deploy session: check a trajectory against its robot, plan it per leg, dry-run or stream it, ESTOP on failure.
+
+ESTOP is sent to every leg on a link failure, on Ctrl-C, SIGTERM and SIGHUP, and on any exception while
+streaming; the summary says which legs acknowledged it.
+"""
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
-from collections.abc import Callable, Mapping, Sequence
-
-import numpy as np
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 
 from modgait.core.errors import UserError
 from modgait.core.trajectory_file import Trajectory
+from modgait.deploy.checks import CheckedTrajectory, Feasibility, check_trajectory
 from modgait.deploy.ports import DEFAULT_BAUDRATE, PortSpec, open_leg_ports, port_name, resolve_ports
 from modgait.deploy.protocol import (
-    ANGLE_MAX_RAD,
-    ANGLE_MIN_RAD,
     BROADCAST_LEG,
     MAX_JOINTS,
     OVERHEAD,
@@ -33,30 +37,52 @@ from modgait.deploy.summary import DeploySummary
 
 
 class DeployInterrupted(KeyboardInterrupt):
-    """Ctrl-C during a deployment; ESTOP has been sent to every leg. Carries the summary."""
+    """Ctrl-C, SIGTERM or SIGHUP during a deployment; ESTOP has been sent to every leg. Carries the summary."""
 
-    def __init__(self, summary: DeploySummary) -> None:
-        super().__init__("deployment interrupted; emergency stop sent")
+    def __init__(self, summary: DeploySummary, signum: int = signal.SIGINT) -> None:
+        super().__init__(f"deployment interrupted ({signal.Signals(signum).name}); emergency stop sent")
         self.summary = summary
+        self.signum = int(signum)
 
 
-def plan_legs(traj: Trajectory) -> tuple[dict[int, LegPlan], int, list[str]]:
-    """Split per leg, clamp to limits.position_rad and the wire range; return (plans, clamps, warnings)."""
-    warnings: list[str] = []
-    lim = traj.limits.position_rad
-    lo = np.clip(lim[:, 0], ANGLE_MIN_RAD, ANGLE_MAX_RAD)
-    hi = np.clip(lim[:, 1], ANGLE_MIN_RAD, ANGLE_MAX_RAD)
-    q = np.clip(traj.q_rad, lo, hi)
-    clamped = int(np.count_nonzero(q != traj.q_rad))
-    if clamped:
-        warnings.append(f"clamped {clamped} target value(s) to limits.position_rad")
-    if traj.n_samples > 1:
-        vel = np.abs(np.diff(q, axis=0)) * traj.rate_hz
-        fast = int(np.count_nonzero(np.any(vel > traj.limits.velocity_rad_s * (1 + 1e-9), axis=1)))
-        if fast:
-            warnings.append(f"{fast} step(s) exceed limits.velocity_rad_s={traj.limits.velocity_rad_s:g}")
-    if not traj.success:
-        warnings.append("trajectory 'success' is false")
+class _Terminated(BaseException):
+    """Raised inside the streaming loop by the SIGTERM / SIGHUP handler (like KeyboardInterrupt for SIGINT)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+
+
+@contextmanager
+def _stop_signals_raise() -> Iterator[None]:
+    """While streaming, SIGTERM and SIGHUP raise _Terminated (once) instead of killing the process mid-stream.
+
+    Outside the main thread Python cannot install handlers; the caller's own handlers then apply.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    fired: list[int] = []
+
+    def handler(signum: int, _frame: object) -> None:
+        if not fired:  # a second signal while the emergency stop is being sent must not interrupt it
+            fired.append(signum)
+            raise _Terminated(signum)
+
+    previous = {sig: signal.signal(sig, handler) for sig in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
+def plan_legs(checked: CheckedTrajectory) -> dict[int, LegPlan]:
+    """Split a checked trajectory per leg; each START carries the leg's limits from the robot (never the file's)."""
+    traj, lim = checked.traj, checked.limits
     t0 = float(traj.t_s[0])
     stamps = [int(round((float(t) - t0) * 1000.0)) & U32_MAX for t in traj.t_s]
     period_us = int(round(1e6 / traj.rate_hz))
@@ -72,29 +98,12 @@ def plan_legs(traj: Trajectory) -> tuple[dict[int, LegPlan], int, list[str]]:
             sample_period_us=period_us,
             kp=traj.limits.kp,
             kd=traj.limits.kd,
-            velocity_limit_rad_s=traj.limits.velocity_rad_s,
-            torque_limit_nm=traj.limits.torque_nm,
-            position_limits_rad=tuple((float(lo[c]), float(hi[c])) for c in cols),
+            velocity_limit_rad_s=float(lim.velocity_rad_s[cols].min()),
+            torque_limit_nm=float(lim.torque_nm[cols].min()),
+            position_limits_rad=tuple((float(lim.lo_rad[c]), float(lim.hi_rad[c])) for c in cols),
         )
-        plans[leg] = LegPlan(leg, cols, start, q[:, cols], stamps)
-    return plans, clamped, warnings
-
-
-def check_deployable(traj: Trajectory, force: bool) -> None:
-    """UserError if the simulation says the gait fell or violated the torque limit (unless ``force``)."""
-    if force:
-        return
-    if traj.fell:
-        raise UserError(
-            "trajectory field 'fell' is true: the robot fell in simulation; refusing to deploy; "
-            "fix: choose another solution, or pass --force to deploy anyway"
-        )
-    if traj.torque_violation > 0:
-        raise UserError(
-            f"trajectory field 'constraint.torque_violation' is {traj.torque_violation:g} > 0: the "
-            "torque limit was exceeded in simulation; refusing to deploy; fix: choose a feasible "
-            "solution, or pass --force to deploy anyway"
-        )
+        plans[leg] = LegPlan(leg, cols, start, traj.q_rad[:, cols], stamps)
+    return plans
 
 
 def _dry_run(plans: Mapping[int, LegPlan], summary: DeploySummary) -> None:
@@ -177,26 +186,31 @@ def deploy_trajectory(
     force: bool = False,
     realtime: bool = True,
     *,
+    feasibility: Feasibility | None = None,
     baudrate: int = DEFAULT_BAUDRATE,
     ack_timeout_s: float = DEFAULT_ACK_TIMEOUT_S,
     max_retries: int = DEFAULT_MAX_RETRIES,
     on_sample: Callable[[int, int], None] | None = None,
     first_seq: int | None = None,
 ) -> DeploySummary:
-    """Stream ``traj`` to the leg controllers and return a summary (``ok`` False + ``error`` on link failure).
+    """Check ``traj`` against its robot model, then stream it to the leg controllers and return a summary.
 
-    ``port`` serves every leg not in ``legs_map`` ({leg: port}).  Raises UserError (before anything is sent)
-    for a fell / torque-violating trajectory without ``force``, legs without a port, legs_map legs that are not
-    in the trajectory, or a port that cannot be opened.  ``dry_run`` validates, clamps and encodes every frame
-    without opening any port.  On a link failure ESTOP is sent to all legs.  On Ctrl-C ESTOP is sent to all
-    legs and DeployInterrupted (a KeyboardInterrupt) is raised.
+    ``port`` serves every leg not in ``legs_map`` ({leg: port}).  Every check of docs/safety.md runs first
+    (``check_trajectory``; a UserError, nothing sent); ``feasibility`` is the torque demand re-derived by
+    simulation (``modgait deploy`` computes it; without it the trajectory is refused unless ``force``).  Also a
+    UserError: legs without a port, legs_map legs that are not in the trajectory, a port that cannot be opened.
+    ``dry_run`` checks and encodes every frame without opening any port.  On a link failure ESTOP is sent to
+    all legs (``ok`` False, ``error`` set).  On Ctrl-C, SIGTERM or SIGHUP ESTOP is sent to all legs and
+    DeployInterrupted (a KeyboardInterrupt) is raised; any other exception while streaming sends ESTOP too and
+    propagates with the summary attached as a note.
     """
-    check_deployable(traj, force)
-    plans, clamped, warnings = plan_legs(traj)
+    checked = check_trajectory(traj, force, feasibility)
+    plans = plan_legs(checked)
     legs = sorted(plans)
-    summary = DeploySummary(dry_run=dry_run, legs=legs, samples=traj.n_samples, clamped=clamped)
+    summary = DeploySummary(dry_run=dry_run, legs=legs, samples=traj.n_samples, robot=checked.robot.name,
+                            margins=dict(checked.peaks))
     summary.planned_duration_s = traj.n_samples / traj.rate_hz
-    summary.warnings.extend(warnings)
+    summary.warnings.extend(checked.warnings)
     no_ports = dry_run and port is None and legs_map is None  # a dry run needs no port
     specs: dict[int, PortSpec] = {} if no_ports else resolve_ports(legs, port, legs_map)
     summary.ports = {leg: port_name(p) for leg, p in specs.items()}
@@ -213,16 +227,26 @@ def deploy_trajectory(
             ports, ack_timeout_s=ack_timeout_s, max_retries=max_retries, first_seq=first_seq, summary=summary
         )
         t0 = time.monotonic()
-        try:
-            streamer.stream(plans, traj.t_s, realtime=realtime, on_sample=on_sample)
-            summary.ok = True
-        except LinkError as exc:
-            summary.error = str(exc)
-            streamer.emergency_stop()
-        except KeyboardInterrupt as exc:
-            summary.error = "interrupted by the user"
-            streamer.emergency_stop()
-            summary.duration_s = time.monotonic() - t0
-            raise DeployInterrupted(summary) from exc
+        signum: int | None = None
+        with _stop_signals_raise():
+            try:
+                streamer.stream(plans, traj.t_s, realtime=realtime, on_sample=on_sample)
+                summary.ok = True
+            except LinkError as exc:
+                summary.error = str(exc)
+                streamer.emergency_stop()
+            except (KeyboardInterrupt, _Terminated) as exc:
+                signum = exc.signum if isinstance(exc, _Terminated) else int(signal.SIGINT)
+                summary.error = "interrupted by the user" if signum == signal.SIGINT else (
+                    f"terminated by {signal.Signals(signum).name}")
+                streamer.emergency_stop()
+            except BaseException as exc:
+                summary.error = f"{type(exc).__name__}: {exc}"
+                streamer.emergency_stop()
+                summary.duration_s = time.monotonic() - t0
+                exc.add_note(summary.describe())
+                raise
         summary.duration_s = time.monotonic() - t0
+        if signum is not None:
+            raise DeployInterrupted(summary, signum)
         return summary

@@ -27,7 +27,8 @@ class DeploySummary:
     stale_replies: int = 0  # replies for frames no longer pending
     nacks: int = 0
     crc_errors: int = 0  # corrupted replies seen by the host decoders
-    clamped: int = 0  # targets clamped to limits.position_rad (or the wire range)
+    robot: str = ""  # the robot model every sample was checked against
+    margins: dict[str, float] = field(default_factory=dict)  # demanded / allowed: velocity, acceleration, torque
     late_samples: int = 0  # samples sent more than one period behind schedule (realtime only)
     planned_duration_s: float = 0.0
     duration_s: float = 0.0
@@ -40,18 +41,30 @@ class DeploySummary:
         """JSON-ready dict."""
         return asdict(self)
 
+    def _checked(self) -> str:
+        names = {"velocity_ratio": "velocity", "acceleration_ratio": "acceleration", "torque_ratio": "torque"}
+        used = ", ".join(f"{label} {100 * self.margins[k]:.0f} %" for k, label in names.items() if k in self.margins)
+        return f"checked against robot '{self.robot}'" + (f" (peak use of the limits: {used})" if used else "")
+
+    def _estop(self) -> str:
+        if not self.estopped:
+            return ""
+        silent = [leg for leg in self.legs if leg not in self.estop_confirmed]
+        return (f", EMERGENCY STOP acknowledged by legs {self.estop_confirmed}"
+                + (f", not by {silent}" if silent else ""))
+
     def describe(self) -> str:
         """One-line human summary."""
         status = "ok" if self.ok else f"FAILED: {self.error}"
         if self.dry_run:
             return (
                 f"dry run {status}: legs {self.legs}, {self.samples} samples, {self.frames_encoded} frames "
-                f"({self.bytes_encoded} bytes) encoded, {self.clamped} targets clamped, "
+                f"({self.bytes_encoded} bytes) encoded, {self._checked()}, "
                 f"planned duration {self.planned_duration_s:.3f} s"
             )
         return (
             f"deploy {status}: legs {self.legs}, {self.samples_sent}/{self.samples} samples, "
             f"{self.frames_sent} frames, {self.retransmissions} retransmissions, {self.acks} acks "
             f"({self.duplicate_acks} duplicate), {self.nacks} nacks, {self.crc_errors} crc errors, "
-            f"{self.clamped} clamped, {self.duration_s:.3f} s" + (", EMERGENCY STOP" if self.estopped else "")
+            f"{self._checked()}, {self.duration_s:.3f} s" + self._estop()
         )

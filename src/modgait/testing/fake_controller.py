@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import threading
 import time
@@ -32,6 +33,7 @@ from typing import Any
 import serial
 
 from modgait.core.atomic import atomic_write_text
+from modgait.deploy import motor
 from modgait.deploy.cybergear import CyberGearBus
 from modgait.deploy.ports import BytePort
 from modgait.deploy.protocol import (
@@ -55,6 +57,15 @@ from modgait.deploy.protocol import (
 )
 
 LIMIT_TOLERANCE_RAD = 1e-6
+
+
+def start_plausible(p: StartParams) -> bool:
+    """Whether START parameters are within what a CyberGear leg can take (period 1 to 50 ms, the motor's ranges)."""
+    finite = all(math.isfinite(v) for v in (p.kp, p.kd, p.velocity_limit_rad_s, p.torque_limit_nm))
+    return (finite and 1_000 <= p.sample_period_us <= 50_000 and 0 < p.kp <= motor.KP_MAX
+            and motor.KD_MIN <= p.kd <= motor.KD_MAX and 0 < p.velocity_limit_rad_s <= motor.V_MAX
+            and 0 < p.torque_limit_nm <= motor.T_MAX
+            and all(motor.P_MIN <= lo <= hi <= motor.P_MAX for lo, hi in p.position_limits_rad))
 
 
 @dataclass(frozen=True)
@@ -149,6 +160,7 @@ class FakeLegController:
         self.faults = FaultCounters()
         self.sessions: dict[int, _LegSession] = {}
         self.applied: dict[int, list[AppliedTarget]] = {}
+        self.starts: dict[int, list[StartParams]] = {}  # every START accepted, per leg
         self.events: list[str] = []
         self.estopped = False
         self.estop_time: float | None = None
@@ -316,6 +328,11 @@ class FakeLegController:
         except ProtocolError:
             self._nack(f.leg_id, f.seq, NackReason.BAD_PAYLOAD, s.expected_seq)
             return
+        if not start_plausible(params):  # defence in depth: the firmware checks the host's START itself
+            self.events.append(f"leg {f.leg_id}: START seq {f.seq} refused: implausible {params}")
+            self._nack(f.leg_id, f.seq, NackReason.BAD_PAYLOAD, s.expected_seq)
+            return
+        self.starts.setdefault(f.leg_id, []).append(params)
         s.state = ControllerState.RUNNING
         s.start_seq = f.seq
         s.start_payload = f.payload
@@ -434,6 +451,7 @@ class FakeLegController:
                 ]
                 for leg, lst in self.applied.items()
             },
+            "starts": {str(leg): [asdict(p) for p in lst] for leg, lst in self.starts.items()},
             "states": {str(leg): s.state.name for leg, s in self.sessions.items()},
             "faults": asdict(self.faults),
             "decoder": asdict(self.decoder.stats),

@@ -13,8 +13,6 @@ from modgait.deploy.cybergear import (
     CAN_TIMEOUT_UNIT_S,
     PARAM_CAN_TIMEOUT,
     PARAM_RUN_MODE,
-    T_MAX,
-    T_MIN,
     CommType,
     MotionCommand,
     MotorFeedback,
@@ -25,6 +23,7 @@ from modgait.deploy.cybergear import (
     encode_feedback,
     split_id,
 )
+from modgait.deploy.motor import T_MAX, T_MIN
 
 
 class FakeCyberGearMotor:

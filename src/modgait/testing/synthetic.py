@@ -1,4 +1,4 @@
-"""Synthetic data for tests and demos: a front in the run store's columns, a sine trajectory file."""
+"""Synthetic test data: a front in the run store's columns, a sine trajectory file, a stand-in feasibility."""
 
 from __future__ import annotations
 
@@ -8,7 +8,11 @@ import numpy as np
 import pandas as pd
 
 from modgait.core.trajectory_file import Limits, Trajectory
+from modgait.deploy.checks import Feasibility
+from modgait.gait.ik import standing_pose
 from modgait.gait.params import variable_names
+from modgait.robot.assembly import build_robot
+from modgait.robot.identity import robot_identity
 
 
 def synthetic_front(n: int = 40, n_legs: int = 6, seed: int = 0, load_offset: float = 0.0,
@@ -45,46 +49,53 @@ def synthetic_front(n: int = 40, n_legs: int = 6, seed: int = 0, load_offset: fl
     return df
 
 
+PRESET_BY_LEGS = {4: "quadruped", 6: "hexapod"}
+
+
 def synthetic_trajectory(
     *,
     n_legs: int = 6,
-    joints_per_leg: int = 3,
     rate_hz: float = 100.0,
     n_samples: int = 50,
     amplitude_rad: float = 0.3,
     fell: bool = False,
     torque_violation: float = -0.2,
 ) -> Trajectory:
-    """A small valid sinusoidal trajectory (for dry runs, demos and tests; not a real gait)."""
-    n_joints = n_legs * joints_per_leg
+    """A small sinusoidal trajectory about a preset robot's standing pose (for dry runs and link tests; not a gait).
+
+    4 legs: the quadruped, 6: the hexapod; the file carries the robot's limits and identity, so it passes
+    deploy's kinematic checks.
+    """
+    if n_legs not in PRESET_BY_LEGS:
+        raise ValueError(f"n_legs must be one of {sorted(PRESET_BY_LEGS)} (a preset robot)")
+    spec = PRESET_BY_LEGS[n_legs]
+    robot = build_robot(spec)
     t = np.arange(n_samples) / rate_hz
     period = 1.0
     phases = [0.0 if leg % 2 == 0 else 0.5 for leg in range(n_legs)]
-    q = np.zeros((n_samples, n_joints))
-    for leg in range(n_legs):
-        for j in range(joints_per_leg):
-            c = leg * joints_per_leg + j
-            q[:, c] = amplitude_rad * np.sin(2 * np.pi * (t / period + phases[leg]) + j)
-    names = [f"leg{leg + 1}_j{j + 1}" for leg in range(n_legs) for j in range(joints_per_leg)]
+    q = np.tile(standing_pose(robot), (n_samples, 1))
+    for c, j in enumerate(robot.joints):
+        q[:, c] += amplitude_rad * np.sin(2 * np.pi * (t / period + phases[j.leg - 1]) + c % 3)
+    kp, kd = robot.gains()
     return Trajectory(
-        robot="synthetic",
+        robot=spec,
         gait="sine",
         terrain="flat",
         n_legs=n_legs,
-        joints_per_leg=joints_per_leg,
-        joint_names=names,
-        joint_leg=[leg + 1 for leg in range(n_legs) for _ in range(joints_per_leg)],
+        joints_per_leg=robot.n_joints // n_legs,
+        joint_names=robot.joint_names(),
+        joint_leg=[j.leg for j in robot.joints],
         rate_hz=rate_hz,
         period_s=period,
         duty_factor=0.6,
         phases=phases,
         cycles=max(1, int(n_samples / rate_hz / period)),
         limits=Limits(
-            position_rad=np.tile([-1.5, 1.5], (n_joints, 1)),
-            velocity_rad_s=30.0,
-            torque_nm=12.0,
-            kp=40.0,
-            kd=1.0,
+            position_rad=np.array([j.range_rad for j in robot.joints], dtype=float),
+            velocity_rad_s=float(min(j.velocity_limit_rad_s for j in robot.joints)),
+            torque_nm=float(robot.torque_limits().min()),
+            kp=float(np.median(kp)),
+            kd=float(np.median(kd)),
         ),
         objectives={"speed": 0.1, "stability": 0.5, "load": 0.2},
         constraint={"torque_violation": torque_violation},
@@ -92,4 +103,11 @@ def synthetic_trajectory(
         success=not fell,
         t_s=t,
         q_rad=q,
+        extra={"robot": robot_identity(spec)},
     )
+
+
+def unsimulated_feasibility(traj: Trajectory, torque_nm: float = 0.0) -> Feasibility:
+    """A Feasibility as if the trajectory had been re-simulated with this demand on every joint (link tests only)."""
+    n = traj.n_joints
+    return Feasibility((torque_nm,) * n, (0.0,) * n, False, "not simulated (test stand-in)")
