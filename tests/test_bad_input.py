@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import os
+import shutil
+import sqlite3
 from pathlib import Path
 
-from tests.cli_inproc import assert_user_error, cli
+import pytest
+
+from tests.cli_inproc import assert_user_error, cli, snapshot
 
 
 # ---------------------------------------------------------------- typer/click usage errors: one line, exit 2
@@ -114,3 +118,93 @@ def test_bench_counts_and_durations():
     assert_user_error(cli("bench", "--n", "2", "--seconds", "-1"), "--seconds", "(0, 120]")
     assert_user_error(cli("bench", "--n", "2", "--seconds", "nan"), "--seconds")
     assert_user_error(cli("bench", "--n", "2", "--workers", "-1"), "--workers")
+
+
+# ---------------------------------------------------------------- a small run, and damaged copies of it
+TINY_RUN = ("optimize", "--robot", "quadruped", "--gait", "trot", "--max-walk-s", "0.5", "--min-cycles", "0",
+            "--pop", "6", "--partitions", "2", "--generations", "0", "--runner", "serial", "--no-progress")
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    run = tmp_path_factory.mktemp("store") / "run"
+    res = cli(*TINY_RUN, "--out", run, "--json")
+    assert res.code == 0, res.err
+    return run
+
+
+def _damage(run: Path, dest: Path, kind: str) -> Path:
+    shutil.copytree(run, dest)
+    db = dest / "run.sqlite"
+    if kind == "garbage pages":
+        data = bytearray(db.read_bytes())
+        for page in range(1, len(data) // 4096):
+            data[page * 4096 + 8:(page + 1) * 4096 - 8] = bytes(range(256)) * 15 + bytes(range(240 - 16))
+        db.write_bytes(bytes(data))
+        return dest
+    with sqlite3.connect(db) as c:
+        if kind == "bad JSON":
+            c.execute("UPDATE run SET value = '{oops' WHERE key = 'optimize'")
+        elif kind == "invalid problem":
+            c.execute("UPDATE run SET value = '{\"robot\": 5}' WHERE key = 'problem'")
+        elif kind == "dropped table":
+            c.execute("DROP TABLE evaluations")
+        elif kind == "missing key":
+            c.execute("DELETE FROM run WHERE key = 'variables'")
+    c.close()
+    return dest
+
+
+STORE_COMMANDS = {"resume": ("--no-progress",), "export": (), "pick": (), "report": ("--no-curves",),
+                  "regress": ("--all-feasible",), "render": ("--solution", "0", "-o", "v.gif"),
+                  "export-trajectory": ("--solution", "0", "-o", "t.json"), "plot-gait": ("--solution", "0")}
+
+
+@pytest.mark.parametrize("kind", ["garbage pages", "bad JSON", "invalid problem", "dropped table", "missing key"])
+def test_damaged_run_store_is_one_line_for_every_reader(tiny_run: Path, tmp_path: Path, kind: str):
+    bad = _damage(tiny_run, tmp_path / "bad", kind)
+    for cmd, extra in STORE_COMMANDS.items():
+        before = snapshot(tmp_path)
+        assert_user_error(cli(cmd, bad, *extra, cwd=tmp_path), "RUN:", "run.sqlite")
+        assert snapshot(tmp_path) == before, cmd
+
+
+def test_pick_id_beyond_sqlite_integers(tiny_run: Path):
+    assert_user_error(cli("pick", tiny_run, "--id", "99999999999999999999"), "eval_id", "is not in")
+    assert_user_error(cli("pick", tiny_run, "--id", "-1"), "eval_id")
+
+
+def test_bad_resume_overrides_name_the_setting(tiny_run: Path):
+    assert_user_error(cli("resume", tiny_run, "--workers", "-1"), "workers", "greater than or equal to 0")
+    assert_user_error(cli("resume", tiny_run, "--runner", "bogus"), "runner", "'serial'")
+    assert_user_error(cli("resume", tiny_run, "--task-timeout-s", "0"), "task_timeout_s")
+
+
+# ---------------------------------------------------------------- output paths, checked before the work
+def test_output_paths_that_are_folders_or_unwritable(tiny_run: Path, tmp_path: Path):
+    folder = tmp_path / "a_folder"
+    folder.mkdir()
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    cases = [("export-model", "-o"), ("render", *WALK, "--seconds", "0.2", "-o"), ("plot-gait", *WALK, "-o"),
+             ("export-trajectory", *WALK, "-o"), ("pick", tiny_run, "--id", "0", "--params-out"),
+             ("regress", tiny_run, "--all-feasible", "--csv"), ("report", tiny_run, "--no-curves", "--out")]
+    for *args, flag in cases:
+        before = snapshot(tmp_path)
+        assert_user_error(cli(*args, flag, folder), flag, "is a folder")
+        assert_user_error(cli(*args, flag, blocker / "x.out"), flag, "not a folder")
+        assert_user_error(cli(*args, flag, "/proc/modgait/x.json"), flag, "cannot write")
+        assert snapshot(tmp_path) == before, args[0]
+    assert_user_error(cli("export", tiny_run, "-o", blocker / "x.parquet"), "-o", "not a folder")
+    assert_user_error(cli(*TINY_RUN, "--out", blocker), "--out", "is a file")
+    assert_user_error(cli("matrix", "--legs", "4", "--gaits", "trot", "--terrains", "flat", "--out", blocker),
+                      "--out", "is a file")
+
+
+def test_settings_are_validated_before_anything_is_written(tmp_path: Path):
+    out = tmp_path / "hv"
+    assert_user_error(cli(*TINY_RUN, "--hv-ref", "nan,nan,nan", "--out", out), "hv_ref", "finite")
+    mx = tmp_path / "mx"
+    assert_user_error(cli("matrix", "--legs", "4", "--gaits", "trot", "--terrains", "flat", "--pop", "0",
+                          "--out", mx), "pop_size")
+    assert not out.exists() and not mx.exists()

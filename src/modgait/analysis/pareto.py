@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 from modgait.analysis.runs import load_run
 from modgait.core.atomic import atomic_write_text
 from modgait.core.errors import UserError
+from modgait.core.outputs import check_output_file
 from modgait.objectives.table import OBJECTIVES
 from modgait.optimize.algorithm import nondominated
 from modgait.optimize.knee import argmin_tiebreak, minimised, normalised_badness
@@ -165,6 +166,8 @@ def pick(pareto: pd.DataFrame, req: PickRequest) -> pd.Series:
 def pick_from_run(run: object, req: PickRequest, eval_id: int | None = None,
                   params_out: object = None) -> dict[str, object]:
     """Pick from a run's Pareto set (or show `eval_id`); the JSON-friendly record printed by `modgait pick`."""
+    if params_out is not None:
+        check_output_file(Path(str(params_out)), "--params-out")
     data = load_run(Path(str(run)))
     pareto = data.pareto
     if eval_id is not None:

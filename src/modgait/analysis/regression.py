@@ -23,6 +23,7 @@ import pandas as pd
 
 from modgait.analysis import runs
 from modgait.core.atomic import atomic_write_text
+from modgait.core.outputs import check_output_file
 
 MIN_OBS_PER_REGRESSOR = 5
 COND_LIMIT = 30.0
@@ -193,10 +194,11 @@ def write_csv(res: RegressionResult, path: Any) -> None:
 def regress_run(run: Any, all_feasible: bool = False, csv: Any = None) -> tuple[RegressionResult, Any]:
     """Regress a run's Pareto set (or all feasible evaluations); write the CSV (default RUN/regression.csv)."""
     data = runs.load_run(run)
+    path = Path(csv) if csv is not None else data.run_dir / ("regression_all.csv" if all_feasible else "regression.csv")
+    check_output_file(path, "--csv")
     df = runs.all_feasible(run) if all_feasible else data.pareto
     res = regress_load(df, sample="all feasible" if all_feasible else "pareto")
     if not data.complete:
         res.warnings.append("the run is not complete (interrupted): this is the Pareto set so far")
-    path = Path(csv) if csv is not None else data.run_dir / ("regression_all.csv" if all_feasible else "regression.csv")
     write_csv(res, path)
     return res, path

@@ -26,6 +26,7 @@ from modgait.analysis.runs import load_run
 from modgait.core.atomic import atomic_write_text
 from modgait.core.errors import UserError
 from modgait.core.jsonsafe import json_safe
+from modgait.core.outputs import check_output_file
 from modgait.core.validation import read_json
 from modgait.objectives.table import OBJECTIVES
 from modgait.robot.assembly import build_robot
@@ -220,6 +221,9 @@ def write_report(run: Any, out: Any = None, curves: bool = True, n_samples: int 
                  n_workers: int = 0) -> list[Any]:
     """Write RUN/report.html (or `out`) and the static 3-D Pareto figure RUN/pareto3d.png / .pdf."""
     data = load_run(run)
+    path = check_output_file(Path(out) if out is not None else data.run_dir / "report.html", "--out")
+    check_output_file(data.run_dir / "pareto3d.png", "RUN (its static figures)")
+    compare = find_compare(data.run_dir, compare_path)  # a bad --compare fails before the re-simulation
     with RunStore(data.run_dir) as st:
         st.check_robot()  # the curves re-simulate the solutions: on the robot the run was made with
     pareto = data.pareto.reset_index(drop=True)
@@ -248,8 +252,7 @@ def write_report(run: Any, out: Any = None, curves: bool = True, n_samples: int 
                                                                             " — WARNING: not deterministic"))
     page_data = report_data(pareto, params, cv, info, legs, data.problem.objectives.torque_max_nm, str(run))
     title = f"modgait report: {data.label()}"
-    page = build_html(page_data, title, find_compare(data.run_dir, compare_path))
-    path = Path(out) if out is not None else data.run_dir / "report.html"
+    page = build_html(page_data, title, compare)
     write_html(path, page)
     files: list[Any] = [path]
     if len(pareto):

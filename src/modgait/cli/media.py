@@ -11,6 +11,8 @@ import typer
 from modgait.cli.app import app
 from modgait.cli.options import MEDIA_FLAGS, NO_PROBLEM, JsonOpt, ProblemOptions, problem_from_options, problem_options
 from modgait.core.errors import UserError
+from modgait.core.outputs import check_output_file, check_output_folder
+from modgait.core.trajectory_file import meta_path_for
 
 if TYPE_CHECKING:
     from modgait.solution.source import SolutionSource
@@ -56,6 +58,7 @@ def render(
     """Render a video of a gait on its terrain (headless MuJoCo, tracking camera, overlay)."""
     from modgait.solution.render import render_solution  # deferred: mujoco (and pandas, the run store)
 
+    check_output_file(out, "-o")
     src = _source(run, solution, params, set_, problem)
     res = render_solution(src, out, seconds, fps, size, overlay, azimuth, elevation, distance)
     if json_out:
@@ -80,6 +83,7 @@ def export_mcap(
     """Write one simulated evaluation as MCAP for Foxglove: link transforms, joints, wrenches, feet, CoM, polygon."""
     from modgait.solution.mcap_export import export_mcap as write  # deferred: mujoco, foxglove-sdk
 
+    check_output_file(out, "-o")
     src = _source(run, solution, params, set_, problem)
     res = write(src, out, seconds)
     if json_out:
@@ -104,6 +108,7 @@ def plot_gait(
     """Plot a gait's diagram (stance/swing per leg: planned and engine contacts), joint load and torques."""
     from modgait.solution.plots import plot_solution  # deferred: matplotlib (and pandas, the run store)
 
+    check_output_file(out, "-o")
     src = _source(run, solution, params, set_, problem)
     res = plot_solution(src, out, series, dpi)
     if json_out:
@@ -138,13 +143,20 @@ def export_trajectory(
         raise UserError("--check: replays a .json or .csv file; export one beside the bag to check it")
     if fmt in ("json", "csv") and out is not None and out.suffix.lower() != f".{fmt}":
         raise UserError(f"-o: '{out}' does not end in .{fmt} (--format {fmt})")
+    target = out or Path("trajectory_bag" if fmt == "ros2bag" else f"trajectory.{fmt or 'json'}")
+    if fmt == "ros2bag":
+        check_output_folder(target, "-o")
+    else:
+        check_output_file(target, "-o")
+        if target.suffix.lower() == ".csv":
+            check_output_file(meta_path_for(target), "-o (its .meta.json)")
     src = _source(run, solution, params, set_, problem)
     if fmt == "ros2bag":
         from modgait.solution.ros2bag import export_ros2bag  # deferred: rosbags
 
-        res = export_ros2bag(src, out or Path("trajectory_bag"), rate, cycles)
+        res = export_ros2bag(src, target, rate, cycles)
     else:
-        res = export_solution(src, out or Path(f"trajectory.{fmt or 'json'}"), rate, cycles, check)
+        res = export_solution(src, target, rate, cycles, check)
     if json_out:
         print(json.dumps(res))
     else:

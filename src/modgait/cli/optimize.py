@@ -85,6 +85,8 @@ def optimize(
     out: Annotated[Path | None, typer.Option("--out", help="run folder (default runs/<robot>-<gait>-<terrain>-"
                                              "s<seed>)")] = None,
     json_out: JsonOpt = False, no_progress: NoProgressOpt = False,
+    force: Annotated[bool, typer.Option("--force", help="write into a folder that holds other files but no run "
+                                        "(its pareto.csv, pareto.png, summary.md are replaced)")] = False,
 ) -> None:
     """Optimise gait parameters with NSGA-III into a resumable run folder (SQLite, Pareto CSV/PNG, summary)."""
     from modgait.optimize.run import run_optimization  # deferred: pandas, pymoo
@@ -99,7 +101,7 @@ def optimize(
     if out is None:
         p = cfg.problem
         out = Path("runs") / f"{Path(p.robot).stem}-{p.gait.pattern}-{p.terrain.kind}-s{cfg.seed}"
-    summary = run_optimization(cfg, out, progress=not no_progress)
+    summary = run_optimization(cfg, out, progress=not no_progress, force=force)
     if summary.reused:
         print(f"{out} already holds this run, complete; nothing was re-run", file=sys.stderr)
     _report(summary, json_out)

@@ -17,6 +17,7 @@ from modgait.analysis.compare import (
 from modgait.analysis.figures import comparison_figure
 from modgait.analysis.runs import load_run
 from modgait.core.atomic import atomic_write_text
+from modgait.core.outputs import check_output_folder
 from modgait.experiments.runs import ensure_run
 from modgait.problem.optimize_config import OptimizeConfig, fit_partitions
 
@@ -35,11 +36,12 @@ def run_compare(base: OptimizeConfig, out: Path, progress: bool = True) -> tuple
 
     Writes out/compare.json (the --json numbers), out/compare.md (the table) and out/compare.png / .pdf.
     """
-    out = Path(out)
+    out = check_output_folder(Path(out), "--out")
     actions = {}
     runs = {}
-    for name, objs in (("proposed", PROPOSED_OBJECTIVES), ("comparative", COMPARATIVE_OBJECTIVES)):
-        cfg = method_config(base, objs)
+    configs = {name: method_config(base, objs)  # both validated before either run starts
+               for name, objs in (("proposed", PROPOSED_OBJECTIVES), ("comparative", COMPARATIVE_OBJECTIVES))}
+    for name, cfg in configs.items():
         actions[name] = ensure_run(cfg, out / name, progress=progress)
         runs[name] = load_run(out / name)
     prop, comp = runs["proposed"], runs["comparative"]

@@ -23,9 +23,11 @@ from modgait.analysis.matrix import (
 )
 from modgait.analysis.runs import load_run
 from modgait.core.jsonsafe import json_safe
+from modgait.core.outputs import check_output_folder
 from modgait.experiments.runs import ensure_run
 from modgait.optimize.folder import folder_state
 from modgait.problem.config import build_problem
+from modgait.problem.evaluator import cached_evaluator
 from modgait.problem.optimize_config import OptimizeConfig, build_optimize_config, fit_partitions
 
 
@@ -84,9 +86,17 @@ def cell_config(cell: Cell, settings: dict[str, Any], runtime: dict[str, Any] | 
 def experiment_matrix(cells: Sequence[Cell], out: Path, settings: dict[str, Any],
                       runtime: dict[str, Any] | None = None, progress: bool = True,
                       log: Callable[[str], None] = print) -> dict[str, Any]:
-    """Run the matrix with the real optimiser (ensure_run per cell), then write the tables."""
+    """Run the matrix with the real optimiser (ensure_run per cell), then write the tables.
+
+    Every cell's settings (and its robot, gait and bounds) are validated before the manifest is written.
+    """
+    check_output_folder(out, "--out")
+    configs = {cell.key: cell_config(cell, settings, runtime) for cell in cells}
+    for cfg in configs.values():
+        cached_evaluator(cfg.problem)  # robot, gait pattern, bounds: a UserError now, not after other cells ran
+
     def run_cell(cell: Cell, run_dir: Path) -> pd.DataFrame:
-        ensure_run(cell_config(cell, settings, runtime), run_dir, progress=progress)
+        ensure_run(configs[cell.key], run_dir, progress=progress)
         return load_run(run_dir).pareto
 
     manifest = run_matrix(cells, out, settings, run_cell, is_complete, log)

@@ -13,8 +13,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydantic import ValidationError
 
 from modgait.core.errors import UserError
+from modgait.core.outputs import check_output_folder
+from modgait.core.validation import format_validation_error
 from modgait.gait.params import variable_names
 from modgait.optimize.algorithm import GaitProblem, setup_algorithm
 from modgait.optimize.artefacts import ensure_artefacts, write_artefacts
@@ -67,16 +70,17 @@ def _evaluator(cfg: OptimizeConfig) -> Evaluator:
     return cached_evaluator(cfg.problem)
 
 
-def run_optimization(cfg: OptimizeConfig, out_dir: Path, progress: bool = True) -> RunSummary:
+def run_optimization(cfg: OptimizeConfig, out_dir: Path, progress: bool = True, force: bool = False) -> RunSummary:
     """Run NSGA-III for cfg into out_dir (run.sqlite, pareto.csv, pareto.png, summary.md).
 
     A folder that already holds the identical run, complete, is left untouched and its summary returned
-    (`reused`); any other run in the folder is an error (nothing is overwritten).
+    (`reused`); any other run in the folder is an error (nothing is overwritten), and so is a folder that holds
+    other files but no run, unless `force`.
     """
     t0 = time.perf_counter()
-    out_dir = Path(out_dir)
+    out_dir = check_output_folder(Path(out_dir), "--out")
     ev = _evaluator(cfg)
-    state = plan_folder(cfg, out_dir)
+    state = plan_folder(cfg, out_dir, force)
     if state == "running":
         raise UserError(f"--out: {out_dir} holds an unfinished run of these settings; continue it with "
                         f"`modgait resume {out_dir}`")
@@ -147,7 +151,10 @@ def _with_runtime(cfg: OptimizeConfig, overrides: dict[str, Any]) -> OptimizeCon
         data.pop("scheduler")
         data.pop("dask_local")
     data.update(given)
-    return OptimizeConfig.model_validate(data)
+    try:
+        return OptimizeConfig.model_validate(data)
+    except ValidationError as exc:
+        raise UserError(format_validation_error(exc, "resume")) from None
 
 
 def _ask(algo: Any, generation: int, first_id: int, timings: Timings) -> Generation | None:

@@ -8,6 +8,7 @@ from pathlib import Path
 from modgait.core.atomic import atomic_write_bytes, atomic_write_text
 from modgait.core.errors import UserError
 from modgait.core.jsonsafe import dumps
+from modgait.core.outputs import check_output_file
 from modgait.store.runstore import RunStore
 
 FORMATS = ("parquet", "csv")
@@ -21,10 +22,11 @@ def export_run(run: Path, fmt: str = "parquet", out: Path | None = None) -> Path
     if fmt not in FORMATS:
         raise UserError(f"--format: unknown format '{fmt}'; use parquet or csv")
     with RunStore(run) as st:
-        df = st.evaluations()
         target = Path(out) if out is not None else st.run_dir / f"evaluations.{fmt}"
         if target.is_dir():
             target = target / f"evaluations.{fmt}"
+        check_output_file(target, "-o")
+        df = st.evaluations()
         if fmt == "csv":
             atomic_write_text(target, df.to_csv(index=False))
             return target

@@ -8,24 +8,29 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
+from pydantic import BaseModel, ValidationError
 
 from modgait.core.atomic import atomic_path
 from modgait.core.errors import UserError
 from modgait.core.jsonsafe import dumps, json_safe
+from modgait.core.validation import format_validation_error
 from modgait.gait.params import variable_names
 from modgait.problem.config import ProblemConfig
 from modgait.problem.optimize_config import OptimizeConfig
 from modgait.robot.identity import check_robot_identity, legacy_toml_hash_matches
+from modgait.store.lock import RunLock
 from modgait.store.schema import (
     BOOL_COLUMNS,
     EVAL_COLUMNS,
     RUN_FILE,
+    RUN_KEYS,
     SCHEMA_VERSION,
+    TABLES,
     create_schema,
     quote,
     sql_name,
@@ -47,6 +52,9 @@ class Solution:
         """The decision vector by variable name (L1..Ln, V1..Vn, H, beta)."""
         names = list(names) if names is not None else variable_names((self.x.size - 2) // 2)
         return dict(zip(names, [float(v) for v in self.x], strict=True))
+
+
+M = TypeVar("M", bound=BaseModel)
 
 
 def run_file(path: Path) -> Path:
@@ -78,6 +86,37 @@ class RunStore:
         if version != SCHEMA_VERSION:
             self.conn.close()
             raise UserError(f"RUN: '{self.path}' has store schema {version}; this modgait reads {SCHEMA_VERSION}")
+        try:
+            self._check_integrity()
+        except BaseException:
+            self.conn.close()
+            raise
+
+    def _damaged(self, what: str) -> UserError:
+        return UserError(f"RUN: '{self.path}' is damaged ({what}); restore it from a copy or start the run again")
+
+    def _check_integrity(self) -> None:
+        """UserError unless the file passes SQLite's quick check and holds every table and valid run entry."""
+        try:
+            problems = [r[0] for r in self.conn.execute("PRAGMA quick_check(1)")]
+            tables = {r[0] for r in self.conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+        except sqlite3.DatabaseError as exc:
+            raise self._damaged(f"SQLite: {exc}") from None
+        if problems != ["ok"]:
+            raise self._damaged("SQLite: " + " ".join(str(problems[0]).split())[:200])
+        missing = [t for t in TABLES if t not in tables]
+        if missing:
+            raise self._damaged(f"table {missing[0]} is missing")
+        for key in RUN_KEYS:
+            if self._get(key) is None:
+                raise self._damaged(f"the run table has no '{key}'")
+        names = self._get("variables")
+        if not (isinstance(names, list) and names and all(isinstance(n, str) for n in names)):
+            raise self._damaged("the run table's 'variables' is not a list of names")
+        if not isinstance(self._get("meta"), dict):
+            raise self._damaged("the run table's 'meta' is not an object")
+        self.optimize_config()  # validates the stored problem and settings (UserError naming the field)
+        self.problem()
 
     def __enter__(self) -> RunStore:
         return self
@@ -91,11 +130,22 @@ class RunStore:
 
     def _get(self, key: str) -> Any:
         row = self.conn.execute("SELECT value FROM run WHERE key = ?", (key,)).fetchone()
-        return None if row is None else json.loads(row[0])
+        if row is None:
+            return None
+        try:
+            return json.loads(row[0])
+        except (TypeError, ValueError):
+            raise self._damaged(f"the run table's '{key}' is not valid JSON") from None
+
+    def _model(self, model: type[M], key: str) -> M:
+        try:
+            return model.model_validate(self._get(key))
+        except ValidationError as exc:
+            raise self._damaged(format_validation_error(exc, f"the stored {key}")) from None
 
     def problem(self) -> ProblemConfig:
         """The problem every evaluation of the run was simulated on."""
-        return ProblemConfig.model_validate(self._get("problem"))
+        return self._model(ProblemConfig, "problem")
 
     def check_robot(self) -> None:
         """UserError unless the run's robot (its TOML and every catalogue) still has the content it was run with."""
@@ -110,7 +160,7 @@ class RunStore:
 
     def optimize_config(self) -> OptimizeConfig:
         """The run's full OptimizeConfig (problem, objectives, NSGA-III settings, runner)."""
-        return OptimizeConfig.model_validate(self._get("optimize"))
+        return self._model(OptimizeConfig, "optimize")
 
     def meta(self) -> dict[str, Any]:
         """Provenance: seed, versions (modgait, mujoco, pymoo, numpy, ...), host, created (UTC ISO time)."""
@@ -188,8 +238,10 @@ class RunStore:
         """One evaluation as a Solution (decision vector, all metrics, problem)."""
         names = self.variables()
         sel = ", ".join(quote(v) for v in names)
-        row = self.conn.execute(f"SELECT generation, idx, metrics_json, {sel} FROM evaluations WHERE eval_id = ?",
-                                (int(eval_id),)).fetchone()
+        in_range = -(2**63) <= int(eval_id) < 2**63  # SQLite's INTEGER; beyond it no id can match
+        row = None if not in_range else self.conn.execute(
+            f"SELECT generation, idx, metrics_json, {sel} FROM evaluations WHERE eval_id = ?", (int(eval_id),)
+        ).fetchone()
         if row is None:
             n = self.n_evaluations()
             raise UserError(f"eval_id: {eval_id} is not in {self.run_dir} (ids run 0..{n - 1})")
@@ -213,9 +265,12 @@ class RunWriter(RunStore):
         """Create run_dir/run.sqlite atomically (built under a temporary name, then renamed into place)."""
         run_dir = Path(run_dir)
         run_dir.mkdir(parents=True, exist_ok=True)
+        lock = RunLock(run_dir).acquire()  # before anything is written: one writer per run folder
         target = run_dir / RUN_FILE
         tmp = None
         try:
+            if target.exists():
+                raise UserError(f"--out: {run_dir} already holds a run")
             with atomic_path(target) as tmp:
                 conn = sqlite3.connect(tmp, isolation_level=None)
                 conn.execute("PRAGMA journal_mode = WAL")
@@ -235,13 +290,30 @@ class RunWriter(RunStore):
             for suffix in ("-wal", "-shm"):
                 if tmp is not None:
                     Path(str(tmp) + suffix).unlink(missing_ok=True)
+            lock.release()
             raise
-        return cls(target)
+        return cls(target, lock=lock)
 
-    def __init__(self, path: Path | str) -> None:
+    def __init__(self, path: Path | str, lock: RunLock | None = None) -> None:
+        """Open a run for writing; takes the run folder's lock (UserError naming the writer that holds it)."""
         super().__init__(path)
-        self.conn.execute("PRAGMA journal_mode = WAL")
-        self.conn.execute("PRAGMA synchronous = FULL")
+        self._lock = lock if lock is not None else RunLock(self.run_dir)
+        try:
+            if not self._lock.held:
+                self._lock.acquire()
+            self.conn.execute("PRAGMA journal_mode = WAL")
+            self.conn.execute("PRAGMA synchronous = FULL")
+        except BaseException:
+            self.conn.close()
+            self._lock.release()
+            raise
+
+    def close(self) -> None:
+        """Close the database connection and release the run folder's lock."""
+        try:
+            super().close()
+        finally:
+            self._lock.release()
 
     def set_state(self, state: str) -> None:
         """Set the run state ('running' or 'complete')."""

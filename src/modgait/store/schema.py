@@ -7,6 +7,8 @@ from collections.abc import Sequence
 
 SCHEMA_VERSION = 1
 RUN_FILE = "run.sqlite"
+TABLES = ("run", "evaluations", "generations", "population", "pareto")
+RUN_KEYS = ("schema_version", "problem", "optimize", "meta", "variables", "state")  # the rows of table `run`
 
 # Evaluation columns in DataFrame order (the store's SQL column `idx` is the DataFrame's `index`).
 # The decision variables (L1..Ln, V1..Vn, H, beta) follow these.
