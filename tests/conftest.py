@@ -27,3 +27,11 @@ def hexapod_flat() -> Evaluator:
 @pytest.fixture(scope="session")
 def quadruped_flat() -> Evaluator:
     return Evaluator(problem("quadruped", "trot"))
+
+
+@pytest.fixture(scope="session")
+def firmware_bin():
+    """The firmware's host build folder (leg-sim, fw-codec), brought up to date once per session."""
+    from tests.firmware_build import build_firmware  # deferred: only the firmware tests need cmake
+
+    return build_firmware()

@@ -1,4 +1,4 @@
-"""Session fixture: the firmware's host build (firmware/build: leg-sim, fw-codec), brought up to date once."""
+"""The firmware's host build (firmware/build: leg-sim, fw-codec) for the tests; conftest.firmware_bin calls it once."""
 
 import fcntl
 import shutil
@@ -26,9 +26,3 @@ def build_firmware() -> Path:
         if res.returncode:
             pytest.fail(f"firmware host build failed:\n{res.stdout[-3000:]}\n{res.stderr[-3000:]}")
     return BUILD
-
-
-@pytest.fixture(scope="session")
-def firmware_bin() -> Path:
-    """The folder holding leg-sim and fw-codec."""
-    return build_firmware()

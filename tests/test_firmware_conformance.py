@@ -12,7 +12,6 @@ from hypothesis import strategies as st
 
 from modgait.deploy import cybergear as cg
 from modgait.deploy import protocol as pr
-from tests.firmware_build import firmware_bin  # noqa: F401  (fixture)
 
 SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 
@@ -45,7 +44,7 @@ class Codec:
 
 
 @pytest.fixture(scope="module")
-def codec(firmware_bin):  # noqa: F811
+def codec(firmware_bin):
     c = Codec(str(firmware_bin / "fw-codec"))
     yield c
     c.close()
