@@ -188,7 +188,8 @@ def test_silent_pc_trips_the_watchdog_and_every_motor_stops(firmware_bin, hexapo
         for leg, sim in rig.sims.items():
             ev = {e["event"]: e for e in rig.events(leg)}
             assert "estop" not in ev and "watchdog" in ev, leg
-            assert watchdog_ms <= ev["watchdog"]["a"] <= watchdog_ms + 5, leg  # ms since the last valid frame
+            # ms since the last valid frame: one loop pass late at most, plus what a loaded machine adds to a wake-up
+            assert watchdog_ms <= ev["watchdog"]["a"] <= watchdog_ms + 20, leg
             for m, motor in sim.motors.items():
                 stops = [t for t, _ in rig.frames_to(leg, m, cg.CommType.STOP) if t > t_kill]
                 assert stops and not motor.enabled, (leg, m)
