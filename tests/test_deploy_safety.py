@@ -27,7 +27,7 @@ from modgait.gait.params import parse_params
 from modgait.problem.config import ProblemConfig
 from modgait.problem.evaluator import Evaluator
 from modgait.robot.assembly import build_robot
-from modgait.solution.trajectory import build_trajectory
+from modgait.solution.trajectory import build_trajectory, demanded_torque
 from modgait.testing.fake_controller import FakeLegController
 from modgait.testing.synthetic import synthetic_trajectory, unsimulated_feasibility
 
@@ -193,6 +193,14 @@ def test_deploy_rederives_torque_from_the_robot_not_the_file(tmp_path: Path) -> 
     assert "re-simulated in mujoco" in msg and "torque_violation (-1) is not trusted" in msg
     res = _deploy_cli(path, "--dry-run", "--force")
     assert res.returncode == 0 and "deployed anyway (--force)" in res.stderr
+
+
+def test_rederived_demand_does_not_depend_on_the_files_start_time(gait: Trajectory) -> None:
+    late = Trajectory.from_dict({**gait.to_dict(), "t_s": (gait.t_s + 5000.0).tolist()})
+    a, b = demanded_torque(gait), demanded_torque(late)  # not 5000 s of standing first
+    assert np.allclose(a["peak_torque_nm"], b["peak_torque_nm"], rtol=1e-6) and not a["fell"] and not b["fell"]
+    assert np.allclose(np.array(b["peak_time_s"]) - 5000.0, a["peak_time_s"])
+    assert max(a["peak_torque_nm"]) == pytest.approx(7.52, abs=0.01)  # the recorded window's 7.52 N m
 
 
 # ---------------------------------------------------------------------------------------------- item 4

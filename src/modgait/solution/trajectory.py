@@ -190,12 +190,12 @@ def deviation(replayed: dict[str, float], recorded: dict[str, float]) -> dict[st
 
 
 def control_targets(traj: Trajectory, n: int, dt: float, method: str = "cubic") -> NDArray[np.float64]:
-    """The file's joint targets at the first n control steps of dt: its own samples where the grids coincide."""
+    """The file's targets at n control steps of dt from its first sample (its own samples where the grids meet)."""
     grid = np.arange(n, dtype=np.float64) * dt
     k = np.rint(grid * traj.rate_hz).astype(np.int64)
     if n <= traj.n_samples and np.allclose(k / traj.rate_hz, grid, rtol=0, atol=1e-9) and k.max() < traj.n_samples:
         return traj.q_rad[k]
-    return resample(traj, grid, method)
+    return resample(traj, float(traj.t_s[0]) + grid, method)
 
 
 def demanded_torque(traj: Trajectory, method: str = "cubic") -> dict[str, Any]:
@@ -218,19 +218,21 @@ def demanded_torque(traj: Trajectory, method: str = "cubic") -> dict[str, Any]:
                         f"'{cfg.robot}' ({ev.robot.joint_names()[:3]}...)")
     dt = cfg.sim.dt
     settle = int(round(float(traj.extra.get("settle_s", cfg.sim.settle_s)) / dt))
-    n = int(math.floor(float(traj.t_s[-1]) / dt + 1e-9)) + 1
+    span = float(traj.t_s[-1] - traj.t_s[0])  # the file's first sample is the simulation's start
+    n = int(math.floor(span / dt + 1e-9)) + 1
     if n - settle < 2:
-        raise UserError(f"deploy: the trajectory ends at {float(traj.t_s[-1]):g} s, within its settling time; "
-                        "nothing to check")
+        raise UserError(f"deploy: the trajectory lasts {span:g} s, no longer than its settling time; nothing to "
+                        "check")
     e = ev.run_targets(control_targets(traj, n, dt, method), settle, traj.period_s, keep_trace=True)
     if e.trace is None or e.metrics.status != "ok":
         return {"peak_torque_nm": [math.nan] * ev.robot.n_joints, "peak_time_s": [math.nan] * ev.robot.n_joints,
                 "fell": True, "how": f"re-simulation failed ({e.metrics.status}: {e.metrics.message})"}
     tau = np.abs(e.trace.tau_demand[settle:])
-    at = np.argmax(tau, axis=0)
-    return {"peak_torque_nm": tau.max(axis=0).tolist(), "peak_time_s": ((at + settle) * dt).tolist(),
+    t0 = float(traj.t_s[0])
+    at_s = t0 + (np.argmax(tau, axis=0) + settle) * dt
+    return {"peak_torque_nm": tau.max(axis=0).tolist(), "peak_time_s": at_s.tolist(),
             "fell": bool(e.metrics.fell),
-            "how": f"re-simulated in {cfg.engine} from {settle * dt:g} s to {(n - 1) * dt:g} s"}
+            "how": f"re-simulated in {cfg.engine} from {t0 + settle * dt:g} s to {t0 + (n - 1) * dt:g} s"}
 
 
 def replay_trajectory(traj: Trajectory, cfg: ProblemConfig | None = None, method: str = "cubic") -> ReplayResult:
