@@ -73,15 +73,18 @@ def test_pick_and_regress_cli(cmp_dir):
 
 @pytest.mark.browser
 def test_report_of_a_real_run_in_chromium(cmp_dir, tmp_path):
-    from modgait.testing.browser import find_chromium, probe_report
+    from modgait.optimize.knee import knee_index
+    from modgait.testing.browser import find_chromium, probe_report, probe_videos
 
     if find_chromium() is None:
         pytest.skip("needs /usr/bin/chromium (Debian package chromium, see scripts/system-deps.sh)")
     from modgait.store.runstore import RunStore
 
     run = cmp_dir / "proposed"
-    invoke("report", run, "--samples", "60")
+    invoke("report", run, "--samples", "60", "--videos", "2", "--video-seconds", "1", "--video-size", "96x72",
+           "--video-fps", "10")
     page = (run / "report.html").read_text()
+    assert page.count("<video ") == 2 and "2 clips of 1 s at 10 fps, 96x72" in page
     assert "-11.5 %" in page  # compare.json next to the run: the paper's number beside ours
     with RunStore(run) as st:
         par = st.pareto()
@@ -95,6 +98,11 @@ def test_report_of_a_real_run_in_chromium(cmp_dir, tmp_path):
         assert float(out["params"][k]) == pytest.approx(float(f"{row[k]:.4g}"), rel=1e-6)
     assert out["gait_bars"] == 2 and 10 <= out["load_points"] <= 60
     assert (run / "pareto3d.png").is_file() and (run / "pareto3d.pdf").is_file()
+    vids = probe_videos(page, tmp_path / "videos", point=0)
+    assert "error" not in vids, vids
+    assert vids["n_videos"] == 2 and vids["external"] == [] and all(t > 0.3 for t in vids["times"])
+    knee = int(par.iloc[knee_index(par)]["eval_id"])
+    assert vids["captions"][0] == str(knee)  # the first clip is the knee point's
 
 
 def _manifest(path):

@@ -1,5 +1,6 @@
 /* modgait report: interactive Pareto front, picking by priority (same rule as modgait.analysis.pareto),
-   per-solution gait diagram and load / torque curves. Data: the JSON in <script id="modgait-data">. */
+   per-solution gait diagram and load / torque curves, clips of chosen solutions. Data: the JSON in
+   <script id="modgait-data">. */
 (function () {
   "use strict";
   var DATA = JSON.parse(document.getElementById("modgait-data").textContent);
@@ -106,6 +107,39 @@
     { type: "scatter3d", mode: "markers", name: "selected", x: [], y: [], z: [], customdata: [], hoverinfo: "skip",
       marker: { size: 9, color: "#1f3fbf", symbol: "diamond", opacity: 1 } }
   ];
+  /* Solutions with a clip (DATA.videos, <figure data-eval> elements in #videos): ringed on the front; clicking
+     such a point (or picking it) plays its clip. */
+  var VIDEOS = DATA.videos || [];
+  var videoOf = {};
+  VIDEOS.forEach(function (v, k) { S.forEach(function (s, i) { if (s.eval_id === v.eval_id) videoOf[i] = k; }); });
+  var withVideo = Object.keys(videoOf).map(Number);
+  if (withVideo.length) {
+    traces.push({ type: "scatter3d", mode: "markers+text", name: "with video (click to play)", meta: "video",
+      x: withVideo.map(function (i) { return S[i].metrics.speed; }),
+      y: withVideo.map(function (i) { return S[i].metrics.stability; }),
+      z: withVideo.map(function (i) { return S[i].metrics.load; }),
+      text: withVideo.map(function (i) { return VIDEOS[videoOf[i]].label; }), textposition: "top center",
+      textfont: { size: 11, color: "#7b2cbf" }, customdata: withVideo,
+      hovertext: withVideo.map(function (i) { return S[i].hover; }), hoverinfo: "text",
+      marker: { size: 10, color: "#7b2cbf", symbol: "circle-open", opacity: 1 } });
+  }
+  function videoFigure(i) {
+    return document.querySelector('#videos figure[data-eval="' + S[i].eval_id + '"]');
+  }
+  function playVideo(i) {
+    var fig = videoOf[i] === undefined ? null : videoFigure(i);
+    document.querySelectorAll("#videos figure").forEach(function (f) {
+      if (f !== fig) { f.classList.remove("playing"); f.querySelector("video").pause(); }
+    });
+    if (!fig) return null;
+    var v = fig.querySelector("video");
+    fig.classList.add("playing");
+    v.currentTime = 0;
+    var p = v.play();
+    if (p && p.catch) p.catch(function () { /* a browser that refuses to play keeps the controls */ });
+    if (fig.scrollIntoView) fig.scrollIntoView({ block: "nearest" });
+    return v;
+  }
   var layout = {
     margin: { l: 0, r: 0, t: 10, b: 0 }, legend: { x: 0, y: 1 },
     scene: {
@@ -165,9 +199,10 @@
   }
 
   var selected = null;
-  function select(i, why) {
+  function select(i, why, quiet) {
     var s = S[i];
     selected = i;
+    if (!quiet) playVideo(i);
     Plotly.restyle(gd, { x: [[s.metrics.speed]], y: [[s.metrics.stability]], z: [[s.metrics.load]],
       customdata: [[i]] }, [PARETO_TRACES]);
     document.getElementById("sel-title").textContent = "eval " + s.eval_id + " \u2014 " +
@@ -215,7 +250,8 @@
   document.getElementById("pick-weights").addEventListener("click", function () { run(request(null, true)); });
   document.getElementById("pick-thresholds").addEventListener("click", function () { run(request(null, false)); });
 
-  window.modgait = { data: DATA, pick: pick, select: select, run: run, selected: function () { return selected; } };
+  window.modgait = { data: DATA, pick: pick, select: select, run: run, playVideo: playVideo,
+    selected: function () { return selected; } };
   if (!S.length) { document.getElementById("sel-title").textContent = "the Pareto set is empty"; return; }
   Plotly.newPlot(gd, traces, layout, { responsive: true, displaylogo: false }).then(function () {
     gd.on("plotly_click", function (ev) {
@@ -227,7 +263,13 @@
       }
     });
     var k = pick({});
-    select(k.index, "knee point (default)");
+    select(k.index, "knee point (default)", true);
+    document.querySelectorAll("#videos figure").forEach(function (f) {
+      f.addEventListener("click", function () {
+        var id = Number(f.getAttribute("data-eval"));
+        S.forEach(function (s, i) { if (s.eval_id === id && selected !== i) select(i, "its video"); });
+      });
+    });
     document.body.setAttribute("data-ready", "1");
   });
 })();

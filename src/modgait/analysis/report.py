@@ -1,8 +1,9 @@
-"""The self-contained HTML report of one run: interactive 3-D Pareto front, picking, per-solution curves.
+"""The self-contained HTML report of one run: interactive 3-D Pareto front, picking, per-solution curves, clips.
 
 The page embeds plotly.js (no CDN: it works offline), the Pareto set with each solution's gait parameters,
 metrics and downsampled curves as JSON, and ``report.js`` (picking by the rule of ``pareto.py``, the gait
-diagram and the load / torque plots drawn on click). When a comparison result (``compare.json``) is found
+diagram and the load / torque plots drawn on click), and short clips of chosen solutions as inline mp4 data URIs
+(``analysis/videos.py``; clicking a ringed point plays its clip). When a comparison result (``compare.json``) is found
 next to the run, the page states our numbers beside the paper's.
 """
 
@@ -23,6 +24,7 @@ from modgait.analysis import paper
 from modgait.analysis.figures import pareto_3d
 from modgait.analysis.pareto import knee_index
 from modgait.analysis.runs import load_run
+from modgait.analysis.videos import ClipSettings, render_clips
 from modgait.core.atomic import atomic_write_text
 from modgait.core.errors import UserError
 from modgait.core.jsonsafe import json_safe
@@ -130,15 +132,39 @@ section{background:#fff;border:1px solid #ddd;border-radius:6px;padding:10px 14p
 table{border-collapse:collapse;font-size:13px}th,td{padding:2px 8px;text-align:left;border-bottom:1px solid #eee}
 table.kv td{text-align:right;font-variant-numeric:tabular-nums}.cols{display:flex;gap:16px;flex-wrap:wrap}
 dl.info{display:grid;grid-template-columns:auto 1fr;gap:2px 12px;font-size:13px;margin:0}dt{color:#555}dd{margin:0}
+#videos .clips{display:flex;gap:8px;flex-wrap:wrap}
+#videos figure{margin:0;padding:3px;border:2px solid transparent;border-radius:6px;cursor:pointer;flex:1 1 0;
+min-width:170px;max-width:340px}#videos figure.playing{border-color:#7b2cbf}
+#videos figcaption{font-size:12px;color:#444}#videos video{display:block;width:100%}
 .controls input[type=number]{width:70px}.controls button{margin:2px}.controls fieldset{border:1px solid #ddd;
 margin:6px 0;padding:6px 8px}code{background:#f1f1f1;padding:0 3px}
 """
 
 
-def build_html(data: dict[str, Any], title: str, compare: dict[str, Any] | None) -> str:
-    """The whole page as one string (plotly.js, data and script inline)."""
+def videos_section(clips: Sequence[dict[str, Any]], solutions: Sequence[dict[str, Any]]) -> str:
+    """HTML of the clips (inline data URIs), each captioned with its label, eval_id and objectives."""
+    if not clips:
+        return ""
+    by_id = {s["eval_id"]: s for s in solutions}
+    figs = []
+    for c in clips:
+        m = by_id.get(c["eval_id"], {}).get("metrics", {})
+        obj = " · ".join(f"{k} {m[k]:.3f}" for k in OBJECTIVES if isinstance(m.get(k), int | float))
+        figs.append(f'<figure data-eval="{int(c["eval_id"])}"><video muted loop playsinline controls preload="auto" '
+                    f'src="{html.escape(c["src"])}"></video><figcaption><b>{html.escape(c["label"])}</b> · eval '
+                    f'{int(c["eval_id"])} · {html.escape(obj)}</figcaption></figure>')
+    return ('<div id="videos"><h3>Videos</h3><p class="muted">The ringed points on the front have a clip: click one '
+            '(or pick it) to play it, or click a clip to select its solution.</p><div class="clips">'
+            + "".join(figs) + "</div></div>")
+
+
+def build_html(data: dict[str, Any], title: str, compare: dict[str, Any] | None,
+               videos: Sequence[dict[str, Any]] = ()) -> str:
+    """The whole page as one string (plotly.js, data, script and the `videos` clips inline)."""
     # deferred: plotly is slow to import
     import plotly.offline
+
+    data = {**data, "videos": [{"eval_id": int(c["eval_id"]), "label": str(c["label"])} for c in videos]}
 
     n = len(data["solutions"])
     n_ok = sum(1 for s in data["solutions"] if s["success"])
@@ -155,7 +181,8 @@ def build_html(data: dict[str, Any], title: str, compare: dict[str, Any] | None)
 <div>
 <section><div id="pareto"></div>
 <p class="muted">Pareto set: {n} solutions, {n_ok} successful (green), {n - n_ok} failed (red). Knee point: eval
-{knee}. Hover a point for its gait parameters and metrics; click it to show its gait diagram and curves.</p></section>
+{knee}. Hover a point for its gait parameters and metrics; click it to show its gait diagram and curves.</p>
+{videos_section(videos, data["solutions"])}</section>
 <section><h3>Run</h3>{info_section(data["info"])}</section>
 <section><h3>Proposed vs comparative method</h3>{compare_section(compare)}</section>
 </div>
@@ -218,9 +245,14 @@ def find_compare(run_dir: Any, explicit: Any = None) -> dict[str, Any] | None:
 
 
 def write_report(run: Any, out: Any = None, curves: bool = True, n_samples: int = 200, compare_path: Any = None,
-                 n_workers: int = 0) -> list[Any]:
-    """Write RUN/report.html (or `out`) and the static 3-D Pareto figure RUN/pareto3d.png / .pdf."""
+                 n_workers: int = 0, videos: int = 3, clip: ClipSettings = ClipSettings()) -> list[Any]:
+    """Write RUN/report.html (or `out`) and the static 3-D Pareto figure RUN/pareto3d.png / .pdf.
+
+    `videos`: clips of that many solutions (knee point, fastest, least load, ...: analysis/videos.py), inlined.
+    """
     data = load_run(run)
+    if videos:
+        clip.check()  # before anything is simulated or written
     path = check_output_file(Path(out) if out is not None else data.run_dir / "report.html", "--out")
     check_output_file(data.run_dir / "pareto3d.png", "RUN (its static figures)")
     compare = find_compare(data.run_dir, compare_path)  # a bad --compare fails before the re-simulation
@@ -250,9 +282,13 @@ def write_report(run: Any, out: Any = None, curves: bool = True, n_samples: int 
         info["re-simulation check"] = (f"curves reproduce the stored f_load of {len(diffs)}/{len(cv)} solutions "
                                        f"(max |difference| {worst:.2g})" + ("" if worst <= 1e-6 else
                                                                             " — WARNING: not deterministic"))
+    clips = render_clips(data.problem, pareto, params, videos, clip, str(run)) if videos else []
+    if clips:
+        info["videos"] = (f"{len(clips)} clips of {clip.seconds:g} s at {clip.fps:g} fps, {clip.size} "
+                          f"(MuJoCo, headless), {sum(c['bytes'] for c in clips) / 1e6:.1f} MB inline")
     page_data = report_data(pareto, params, cv, info, legs, data.problem.objectives.torque_max_nm, str(run))
     title = f"modgait report: {data.label()}"
-    page = build_html(page_data, title, compare)
+    page = build_html(page_data, title, compare, clips)
     write_html(path, page)
     files: list[Any] = [path]
     if len(pareto):

@@ -131,15 +131,31 @@ def report(
                                                                       "found next to the run)")] = None,
     workers: Annotated[int | None, typer.Option("--workers", help="threads for the re-simulation (0 = all cores)",
                                                 min=0, max=4096)] = None,
+    videos: Annotated[int, typer.Option("--videos", help="clips to inline: knee point, fastest, least load, ... "
+                                        "(0 = none)", min=0, max=12)] = 3,
+    video_seconds: Annotated[float | None, typer.Option("--video-seconds", help="clip length (default 6 s)")]
+    = None,
+    video_size: Annotated[str | None, typer.Option("--video-size", help="clip WIDTHxHEIGHT (default 320x240)")]
+    = None,
+    video_fps: Annotated[float | None, typer.Option("--video-fps", help="clip frame rate (default 20)")] = None,
 ) -> None:
-    """One self-contained HTML report (interactive 3-D Pareto front, picking, curves) plus static figures."""
+    """One self-contained HTML report (interactive 3-D Pareto front, picking, curves, clips) plus static figures."""
     from modgait.analysis.report import write_report  # deferred: pandas, pymoo
+    from modgait.analysis.videos import ClipSettings
 
     ignored = [f for f, v in (("--samples", samples), ("--workers", workers)) if v is not None]
     if no_curves and ignored:
         raise UserError(f"{', '.join(ignored)}: only for the curves, which --no-curves skips; drop one of them")
+    clip_flags = {"seconds": video_seconds, "size": video_size, "fps": video_fps}
+    if videos == 0 and any(v is not None for v in clip_flags.values()):
+        raise UserError("--video-seconds/--video-size/--video-fps: only for clips, which --videos 0 turns off")
+    d = ClipSettings()
+    clip = ClipSettings(seconds=d.seconds if video_seconds is None else video_seconds,
+                        fps=d.fps if video_fps is None else video_fps,
+                        size=d.size if video_size is None else video_size)
     files = write_report(run, out, curves=not no_curves, n_samples=200 if samples is None else samples,
-                         compare_path=compare_json, n_workers=0 if workers is None else workers)
+                         compare_path=compare_json, n_workers=0 if workers is None else workers, videos=videos,
+                         clip=clip)
     print("wrote " + ", ".join(str(f) for f in files))
 
 
