@@ -35,7 +35,7 @@ pytest: $(STAMP)
 
 # Host build of the leg-controller firmware core (firmware/README.md): compiled once into firmware/build
 firmware: $(STAMP)
-	cmake -S firmware -B firmware/build -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
+	cmake -S firmware -B firmware/build -DCMAKE_BUILD_TYPE=Release >/dev/null
 	cmake --build firmware/build -j2
 
 firmware-test: firmware
