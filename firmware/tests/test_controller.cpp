@@ -195,6 +195,23 @@ TEST_F(Fixture, StartRunsTheMotorSequenceBeforeTheAck) {
   EXPECT_TRUE(rig.sent_of_type(3, before).empty());
 }
 
+TEST_F(Fixture, ANewSessionOnEnabledMotorsIsAckedAtOnceWithItsTorqueLimit) {
+  started(100);
+  rig.host(simple(MsgType::kStop, 101));
+  const std::size_t before = rig.can_tx.size();
+  StartParams p = params();
+  p.torque_limit_nm = 5.5f;
+  rig.host(start_frame(200, p));
+  EXPECT_TRUE(is_ack(rig.last(), MsgType::kStart, 200));  // no start sequence: the motors are up
+  EXPECT_TRUE(rig.sent_of_type(3, before).empty());
+  const auto writes = rig.sent_of_type(18, before);
+  ASSERT_EQ(writes.size(), 3u);
+  cybergear::ParamWrite w;
+  ASSERT_TRUE(cybergear::decode_write_param(writes[0], w));
+  EXPECT_EQ(w.index, cgspec::kParamLimitTorque.index);
+  EXPECT_EQ(w.value, 5.5);
+}
+
 TEST_F(Fixture, SequenceRulesLikeTheFakeController) {
   rig.host(targets(1, 0, 0, 0));
   EXPECT_TRUE(is_nack(rig.last(), NackReason::kNotRunning));

@@ -240,6 +240,7 @@ void LegController::handle_start(const Frame& f, uint64_t now) {
   ms.can_timeout_raw = cybergear::can_timeout_raw(cfg_.can_timeout_ms / 1000.0);
   ms.torque_limit_nm = static_cast<float>(tlim);
   if (motors_.enabled()) {  // a new session on running motors: nothing to wait for
+    motors_.write_torque_limit(ms.torque_limit_nm);
     emit(EventKind::kStartAccepted, now, f.seq, flags_);
     ack(f, AckStatus::kApplied, now);
     return;

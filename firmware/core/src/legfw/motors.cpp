@@ -96,6 +96,14 @@ bool MotorGroup::command(const double* q, const double* v, double kp, double kd)
   return true;
 }
 
+void MotorGroup::write_torque_limit(float torque_nm) {
+  for (uint8_t i = 0; i < n_; ++i) {
+    CanFrame f;
+    cybergear::encode_write_param(ids_[i], host_id_, cgspec::kParamLimitTorque, torque_nm, f);
+    send(f);
+  }
+}
+
 uint8_t MotorGroup::safe_stop(uint64_t now_us) {
   for (uint8_t i = 0; i < n_; ++i) {
     CanFrame f;

@@ -29,6 +29,8 @@ class MotorGroup {
 
   // One type-1 command per motor (q, v in motor order). False if a value was NaN (nothing sent).
   bool command(const double* q, const double* v, double kp, double kd);
+  // limit_torque to every motor without waiting (a new session on motors that are already enabled).
+  void write_torque_limit(float torque_nm);
   // Safe mode: type-4 stop to every motor now; repeated every 10 ms to motors whose feedback does not yet
   // show reset mode (at most 10 times); returns the number of motors sent a stop.
   uint8_t safe_stop(uint64_t now_us);
