@@ -21,7 +21,7 @@ from modgait.deploy import motor
 from modgait.deploy.checks import RATE_MAX_HZ, RATE_MIN_HZ, check_trajectory
 from modgait.deploy.ports import FdPort
 from modgait.deploy.protocol import ANGLE_SCALE_RAD, Frame, MsgType, StartParams, encode_start_payload
-from modgait.deploy.session import deploy_trajectory
+from modgait.deploy.session import DeployInterrupted, deploy_trajectory
 from modgait.deploy.streamer import LegStreamer, LinkError
 from modgait.gait.params import parse_params
 from modgait.problem.config import ProblemConfig
@@ -228,6 +228,32 @@ def test_sigterm_and_sighup_send_estop(gait: Trajectory, tmp_path: Path, sig: si
     assert report["estopped"] and all(s == "ESTOPPED" for s in report["states"].values())
     assert 20 <= len(report["applied"]["1"]) < gait.n_samples  # it stopped mid-stream
     _assert_within_catalogue(report, "quadruped")
+
+
+def test_a_signal_during_the_emergency_stop_does_not_interrupt_it(monkeypatch: pytest.MonkeyPatch) -> None:
+    traj = synthetic_trajectory(n_legs=4, n_samples=30)
+    c = Controller(timeout_s=10)
+    estop = LegStreamer.emergency_stop
+
+    def signalled_estop(self: LegStreamer, *a: object, **kw: object) -> list[int]:
+        os.kill(os.getpid(), signal.SIGINT)  # a second Ctrl-C, then a SIGTERM, while the ESTOP goes out
+        os.kill(os.getpid(), signal.SIGTERM)
+        return estop(self, *a, **kw)  # type: ignore[arg-type]
+
+    def first_signal(k: int, n: int) -> None:
+        if k == 5:
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    monkeypatch.setattr(LegStreamer, "emergency_stop", signalled_estop)
+    try:
+        with pytest.raises(DeployInterrupted) as ei:
+            deploy_trajectory(traj, FdPort(c.slave), realtime=False, feasibility=unsimulated_feasibility(traj),
+                              on_sample=first_signal, ack_timeout_s=0.5)
+    finally:
+        report = c.close()
+    assert ei.value.signum == signal.SIGTERM and ei.value.summary.estop_confirmed == [1, 2, 3, 4]
+    assert report["estopped"] and len(report["applied"]["1"]) == 5
+    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL  # the handlers are restored
 
 
 def test_any_exception_while_streaming_sends_estop(tmp_path: Path) -> None:

@@ -53,28 +53,41 @@ class _Terminated(BaseException):
         self.signum = signum
 
 
-STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+class _SignalGuard:
+    """SIGINT / SIGTERM / SIGHUP during a deploy: raised once while armed (streaming), else only recorded.
+
+    Unarmed is during the emergency stop and after the last frame: nothing interrupts an ESTOP being sent.
+    """
+
+    def __init__(self) -> None:
+        self.armed = False
+        self.received: int | None = None
+
+    def handler(self, signum: int, _frame: object) -> None:
+        if self.received is None:
+            self.received = signum
+        if self.armed:
+            self.armed = False  # first thing: no second raise while the first is being handled
+            raise KeyboardInterrupt if signum == signal.SIGINT else _Terminated(signum)
 
 
 @contextmanager
-def _stop_signals_raise() -> Iterator[None]:
-    """While streaming, SIGTERM and SIGHUP raise _Terminated (once) instead of killing the process mid-stream.
+def _signal_guard() -> Iterator[_SignalGuard]:
+    """Install the guard's handler for STOP_SIGNALS; restore the previous handlers on exit.
 
-    Outside the main thread Python cannot install handlers; the caller's own handlers then apply.
+    Outside the main thread Python cannot install handlers: the guard is then inert (the caller's handlers apply;
+    KeyboardInterrupt still only reaches the main thread).
     """
+    guard = _SignalGuard()
     if threading.current_thread() is not threading.main_thread():
-        yield
+        yield guard
         return
-    fired: list[int] = []
-
-    def handler(signum: int, _frame: object) -> None:
-        if not fired:  # a second signal while the emergency stop is being sent must not interrupt it
-            fired.append(signum)
-            raise _Terminated(signum)
-
-    previous = {sig: signal.signal(sig, handler) for sig in STOP_SIGNALS}
+    previous = {sig: signal.signal(sig, guard.handler) for sig in STOP_SIGNALS}
     try:
-        yield
+        yield guard
     finally:
         for sig, old in previous.items():
             signal.signal(sig, old)
@@ -228,10 +241,14 @@ def deploy_trajectory(
         )
         t0 = time.monotonic()
         signum: int | None = None
-        with _stop_signals_raise():
+        with _signal_guard() as guard:
             try:
-                streamer.stream(plans, traj.t_s, realtime=realtime, on_sample=on_sample)
-                summary.ok = True
+                try:
+                    guard.armed = True
+                    streamer.stream(plans, traj.t_s, realtime=realtime, on_sample=on_sample)
+                    summary.ok = True
+                finally:
+                    guard.armed = False  # from here on a signal is recorded, never raised
             except LinkError as exc:
                 summary.error = str(exc)
                 streamer.emergency_stop()
@@ -247,6 +264,11 @@ def deploy_trajectory(
                 exc.add_note(summary.describe())
                 raise
         summary.duration_s = time.monotonic() - t0
+        late = guard.received if signum is None else None
+        if signum is None and late is not None and not summary.ok:
+            signum = late  # it came during the emergency stop after a link failure: report it as the reason
         if signum is not None:
             raise DeployInterrupted(summary, signum)
+        if late is not None:
+            signal.raise_signal(late)  # after the last frame: the stream is complete, now do what was asked
         return summary
