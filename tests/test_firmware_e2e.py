@@ -75,7 +75,9 @@ def expected_rounds(targets: np.ndarray, period_us: int, cmd_us: int) -> list[tu
 
 def received_rounds(rig: LegSimRig, leg: int) -> tuple[list[float], list[tuple[int, ...]]]:
     """(gateway time, angle words of motors 1..3) of every command round leg-sim sent."""
-    per_motor = [rig.frames_to(leg, m, cg.CommType.MOTION) for m in rig.motor_ids]
+    log = rig.sims[leg].gateway.frames("to_bus")  # one snapshot: leg-sim keeps commanding (holding) meanwhile
+    per_motor = [[(t, msg) for t, msg in log if cg.split_id(msg.arbitration_id)[0] == cg.CommType.MOTION
+                  and cg.split_id(msg.arbitration_id)[2] == m] for m in rig.motor_ids]  # fmt: skip
     n = min(len(p) for p in per_motor)
     assert max(len(p) for p in per_motor) - n <= 1  # every round commands all motors
     times = [per_motor[0][i][0] for i in range(n)]
