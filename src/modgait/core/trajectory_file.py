@@ -43,6 +43,9 @@ REQUIRED_KEYS = (
 )
 LIMIT_KEYS = ("position_rad", "velocity_rad_s", "torque_nm", "kp", "kd")
 META_SUFFIX = ".meta.json"
+# No joint of a modular robot turns further than this (the serial protocol's int16 targets reach +-16.38 rad); a
+# larger angle in a file is garbage that would overflow the wire encoding and the replay's spline.
+ANGLE_LIMIT_RAD = 16.0
 
 
 def _err(field_name: str, problem: str, fix: str) -> UserError:
@@ -349,6 +352,10 @@ class Trajectory:
                 f"non-finite value at row {r}, column {c} ({self.joint_names[c]})",
                 "write finite angles",
             )
+        if q.size and np.abs(q).max() > ANGLE_LIMIT_RAD:
+            i, j = (int(v) for v in np.unravel_index(int(np.argmax(np.abs(q))), q.shape))
+            raise _err(f"q_rad[{i}][{j}]", f"{q[i, j]:g} rad ({self.joint_names[j]}) is beyond "
+                       f"+-{ANGLE_LIMIT_RAD:g} rad", "write joint angles in rad")
         self.q_rad = q
 
     # ------------------------------------------------------------------ (de)serialisation
