@@ -30,6 +30,7 @@ from modgait.robot.assembly import build_robot
 from modgait.solution.trajectory import build_trajectory, demanded_torque
 from modgait.testing.fake_controller import FakeLegController
 from modgait.testing.synthetic import synthetic_trajectory, unsimulated_feasibility
+from tests.cli_support import run_cli
 
 CLI = [sys.executable, "-m", "modgait"]
 GAIT = "L=0.1,V=0.15,beta=0.6"  # a quadruped trot that stands (7.5 N m peak), 4.35 s at 100 Hz
@@ -67,8 +68,8 @@ class Controller:
         return self.ctl.report()
 
 
-def _deploy_cli(path: Path, *args: str, timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([*CLI, "deploy", str(path), *args], capture_output=True, text=True, timeout=timeout)
+def _deploy_cli(path: Path, *args: str) -> subprocess.CompletedProcess[str]:
+    return run_cli("deploy", str(path), *args)
 
 
 def _one_line_error(res: subprocess.CompletedProcess[str]) -> str:
@@ -174,8 +175,8 @@ def test_torque_max_above_the_motor_peak_is_refused(tmp_path: Path) -> None:
     out = tmp_path / "t.json"
     for value, why in (("inf", "torque_max_nm"), ("12.5", "12.5 N m is above the peak torque of the robot's motors "
                                                          "(12 N m, joint leg1_yaw)")):
-        res = subprocess.run([*CLI, "export-trajectory", "--robot", "quadruped", "--gait", "trot", "--set", GAIT,
-                              "--torque-max-nm", value, "-o", str(out)], capture_output=True, text=True, timeout=60)
+        res = run_cli("export-trajectory", "--robot", "quadruped", "--gait", "trot", "--set", GAIT,
+                      "--torque-max-nm", value, "-o", str(out))
         assert why in _one_line_error(res)
         assert not out.exists()
 

@@ -6,7 +6,6 @@ from __future__ import annotations
 import hashlib
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -15,8 +14,8 @@ from modgait.core.errors import UserError
 from modgait.problem.config import ProblemConfig
 from modgait.robot.identity import check_robot_identity, robot_identity
 from modgait.store.runstore import RunStore, RunWriter
+from tests.cli_support import run_cli
 
-CLI = [sys.executable, "-m", "modgait"]
 QUAD = Path(__file__).resolve().parents[1] / "src" / "modgait" / "robot" / "presets" / "quadruped.toml"
 EXTRA = """[modules.body_mine]
 type = "body"
@@ -37,7 +36,7 @@ def _robot(folder: Path, payload_kg: float = 0.0) -> Path:
 
 
 def _modgait(cwd: Path, *args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([*CLI, *args], cwd=cwd, capture_output=True, text=True, timeout=120)
+    return run_cli(*args, cwd=cwd)
 
 
 def _error(res: subprocess.CompletedProcess[str]) -> str:
