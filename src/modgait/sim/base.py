@@ -32,7 +32,7 @@ class SimSettings(BaseModel):
     ramp_s: float = Field(default=0.5, ge=0, le=10, description="blend from standing into the gait")
     cycles: float = Field(default=2.0, gt=0, le=20, description="gait cycles to simulate")
     max_walk_s: float = Field(default=20.0, gt=0, le=MAX_WALK_S, description="cap on the walking window")
-    chunk: int = Field(default=16, ge=1, le=1024, description="rollouts per engine call (memory bound)")
+    chunk: int = Field(default=16, ge=1, le=1024, description="MuJoCo: gaits in flight at once (memory bound)")
     contact: ContactName = Field(default="reference", description="MuJoCo contact model: fast | reference "
                                  "(the settings before issue 15, kept for comparison); PyBullet has one")
 

@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import re
+import threading
 import time
-from collections.abc import Sequence
-from concurrent.futures import Future, ThreadPoolExecutor
+from collections import deque
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+from dataclasses import dataclass, field
+from queue import SimpleQueue
 from typing import Any
 
 import mujoco
@@ -24,6 +28,57 @@ route_mujoco_warnings()  # before the first model is compiled (XML warnings)
 
 _DROP_M = 0.002  # start this far above the ground so no contact starts penetrated
 _JUMP_RAD = 0.5  # a joint moving more than this in one control step means the engine reset/diverged
+_SEGMENT_S = 1.0  # simulated time per engine call of one gait: a diverged gait stops within this
+_DIVERGENCE_WARNINGS = ("mjWARN_BADQACC", "mjWARN_BADQPOS", "mjWARN_BADQVEL")
+
+
+@dataclass(eq=False)
+class _Rollout:
+    """One gait in flight: its controls per physics step, its output rows (pooled buffers), how far it got."""
+
+    index: int
+    controls: NDArray[np.float64]  # (n_physics_steps, nu)
+    n_ctrl: int  # control steps
+    state: NDArray[np.float64]  # (n_physics_steps, nstate) state after each physics step
+    sens: NDArray[np.float64]  # (n_physics_steps, nsensordata)
+    slot: int  # which pooled buffer
+    done: int = 0  # physics steps simulated
+    checked: int = 0  # control samples checked for divergence
+    warm: NDArray[np.float64] | None = None  # the solver's warm start for the next step, (1, nv)
+    warnings: dict[str, int] = field(default_factory=dict)
+    frozen: bool = False  # a MuJoCo warning stopped it (its remaining rows repeat the last state)
+    diverged: str = ""  # why it stopped early
+    error: str = ""  # an engine exception
+
+
+@dataclass(eq=False)
+class _Engine:
+    """One engine thread's MjData and a rollout object that steps on the calling thread."""
+
+    data: mujoco.MjData
+    rollout: rollout.Rollout
+
+
+class _Workspace:
+    """Memory kept between batches: one engine per thread and one output buffer pair per gait in flight."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.engines: list[_Engine] = []
+        self.buffers: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = []
+
+    def reserve(self, model: mujoco.MjModel, n_engines: int, slots: int, rows: int
+                ) -> tuple[list[_Engine], list[tuple[NDArray[np.float64], NDArray[np.float64]]]]:
+        """At least n_engines engines and `slots` buffers of `rows` physics steps (grown, never shrunk)."""
+        while len(self.engines) < n_engines:
+            self.engines.append(_Engine(mujoco.MjData(model), rollout.Rollout(nthread=0)))
+        if self.buffers and self.buffers[0][0].shape[0] < rows:
+            self.buffers = []
+        nstate = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        n = max(rows, self.buffers[0][0].shape[0]) if self.buffers else rows
+        while len(self.buffers) < slots:
+            self.buffers.append((np.empty((n, nstate)), np.empty((n, model.nsensordata))))
+        return self.engines[:n_engines], self.buffers[:slots]
 
 
 class MujocoBackend(Backend):
@@ -48,6 +103,9 @@ class MujocoBackend(Backend):
         self.initial_state = self._initial_state()
         self._axes = np.array([j.axis for j in robot.joints], dtype=float)
         self._gravity = np.asarray(m.opt.gravity, dtype=float).copy()
+        self._initial_2d = self.initial_state[None].copy()
+        self._segment_steps = max(1, int(round(_SEGMENT_S / settings.dt))) * settings.substeps
+        self._workspace = _Workspace()
 
     def _initial_state(self) -> NDArray[np.float64]:
         m = self.model
@@ -78,70 +136,162 @@ class MujocoBackend(Backend):
             out[i, rep.shape[0]:] = rep[-1]
         return out
 
-    def _run(self, controls: NDArray[np.float64], datas: list[mujoco.MjData],
-             buffers: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
-             ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        b, n, _ = controls.shape
-        init = np.broadcast_to(self.initial_state, (b, self.initial_state.size))
-        state_buf = sens_buf = None
-        if buffers is not None and buffers[0].shape[0] >= b and buffers[0].shape[1] >= n:
-            state_buf, sens_buf = buffers[0][:b, :n], buffers[1][:b, :n]
-            if not (state_buf.flags.c_contiguous and sens_buf.flags.c_contiguous):
-                state_buf = sens_buf = None
-        state, sens = rollout.rollout(self.model, datas, init, controls, state=state_buf, sensordata=sens_buf,
-                                      persistent_pool=len(datas) > 1)
-        return state, sens
-
     def simulate(self, targets: Sequence[NDArray[np.float64]], walk_start: Sequence[int],
                  n_workers: int = 1, consume: Consumer | None = None) -> list[Any]:
-        """Simulate a batch; lengths may differ (chunks are grouped by length to bound padding).
+        """Simulate a batch; lengths may differ (every gait is simulated for exactly its own length).
 
-        Chunks are pipelined: the engine's threads roll out chunk k+1 (the GIL released) while this thread
-        reads chunk k out. With `consume`, each Trace is a view into reused buffers handed to
-        consume(i, trace) at once and its result is returned instead (no copy of the time series).
+        Each gait is rolled out in segments of _SEGMENT_S on `n_workers` engine threads (the GIL released),
+        carrying its state and the solver's warm start from segment to segment, so the result is bit-identical
+        to one uninterrupted rollout and independent of batch order and thread count. A gait that diverges stops
+        at the end of its segment; a finished gait is read out on this thread at once while the engine threads
+        go on with the others (at most `sim.chunk` gaits in flight, longest first). With `consume`, each Trace
+        is a view into reused buffers handed to consume(i, trace) and its result is returned instead.
         """
         n_workers = max(1, n_workers)
-        datas = [mujoco.MjData(self.model) for _ in range(n_workers)]
-        lengths = np.array([t.shape[0] for t in targets])
-        order = np.argsort(lengths, kind="stable")
+        lengths = [int(t.shape[0]) for t in targets]
+        order = deque(sorted(range(len(targets)), key=lambda i: -lengths[i]))
         out: list[Any] = [None] * len(targets)
-        chunk = max(self.settings.chunk, n_workers)
-        chunks = [order[i:i + chunk] for i in range(0, len(order), chunk)]
-        k = self.settings.substeps
-        nmax = int(lengths.max(initial=1)) * k
-        width = min(chunk, len(order))
-        bufs = [(np.empty((width, nmax, self.initial_state.size)), np.empty((width, nmax, self.model.nsensordata)))
-                for _ in range(2 if len(chunks) > 1 else 1)]
+        if not targets:
+            return out
+        slots = min(len(targets), max(self.settings.chunk, n_workers))
+        rows = max(lengths) * self.settings.substeps
+        owned = self._workspace.lock.acquire(blocking=False)  # a concurrent (abandoned) call gets its own memory
+        ws = self._workspace if owned else _Workspace()
+        try:
+            engines, bufs = ws.reserve(self.model, n_workers, slots, rows)
+            free = list(range(slots))
 
-        def launch(ci: int) -> Future[tuple[NDArray[np.float64], NDArray[np.float64]]]:
-            idx = chunks[ci]
-            n = int(lengths[idx].max())
-            controls = self._controls([targets[i] for i in idx], n)
-            return pool.submit(self._run, controls, datas, bufs[ci % len(bufs)])
+            def start(i: int) -> _Rollout:
+                ctrl = self._member_controls(targets[i])
+                slot = free.pop()
+                return _Rollout(i, ctrl, lengths[i], bufs[slot][0][:ctrl.shape[0]], bufs[slot][1][:ctrl.shape[0]], slot)
 
-        with ThreadPoolExecutor(max_workers=1) as pool:
-            pending = launch(0) if chunks else None
-            for ci, idx in enumerate(chunks):
-                assert pending is not None
-                current = pending
-                try:
-                    state, sens = current.result()
-                    error = None
-                except Exception as exc:  # engine error: every rollout of the chunk becomes a failed record
-                    error = exc
-                warn = _take_warnings(datas)  # nothing runs between result() and the next launch
-                pending = launch(ci + 1) if ci + 1 < len(chunks) else None
-                for row, i in enumerate(idx):
-                    if error is not None:
-                        tr = _failed(self, targets[i], walk_start[i], "error", f"mujoco: {error}")
-                    else:
-                        tr = self._trace(state[row], sens[row], targets[i], int(lengths[i]), walk_start[i],
-                                         copy=consume is None)
-                    tr.warnings.update(warn)
-                    out[i] = (tr, i) if consume is None else consume(int(i), tr)
-        if consume is None:
-            return [tr for tr, _ in out]
+            def finish(r: _Rollout) -> None:
+                i = r.index
+                tr = self._finish(r, targets[i], walk_start[i], copy=consume is None)
+                out[i] = tr if consume is None else consume(i, tr)
+                free.append(r.slot)
+
+            if n_workers == 1:  # one engine thread: no pipelining to gain, run on this thread
+                while order:
+                    r = start(order.popleft())
+                    while self._advance(r, engines[0]):
+                        pass
+                    finish(r)
+                return out
+            self._simulate_threaded(engines, order, slots, start, finish)
+        finally:
+            if owned:
+                self._workspace.lock.release()
         return out
+
+    def _simulate_threaded(self, engines: list[_Engine], order: deque[int], slots: int,
+                           start: Callable[[int], _Rollout], finish: Callable[[_Rollout], None]) -> None:
+        """The batch on len(engines) threads: segments queued, finished gaits read out here as they come."""
+        idle: SimpleQueue[_Engine] = SimpleQueue()
+        for e in engines:
+            idle.put(e)
+
+        def task(r: _Rollout) -> None:
+            e = idle.get()
+            try:
+                self._segment(r, e)
+            finally:
+                idle.put(e)
+
+        with ThreadPoolExecutor(max_workers=len(engines), thread_name_prefix="modgait-mujoco") as pool:
+            pending: dict[Future[None], _Rollout] = {}
+            for _ in range(min(slots, len(order))):
+                r = start(order.popleft())
+                pending[pool.submit(task, r)] = r
+            while pending:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                finished = []
+                for f in done:
+                    r = pending.pop(f)
+                    exc = f.exception()
+                    if exc is not None:
+                        r.error = str(exc)
+                    if self._continues(r):
+                        pending[pool.submit(task, r)] = r  # keep the engine threads busy before reading out
+                    else:
+                        finished.append(r)
+                for r in finished:
+                    finish(r)
+                    if order:
+                        nxt = start(order.popleft())
+                        pending[pool.submit(task, nxt)] = nxt
+
+    def _member_controls(self, target: NDArray[np.float64]) -> NDArray[np.float64]:
+        """One gait's controls per physics step (C-contiguous)."""
+        k = self.settings.substeps
+        tg = np.ascontiguousarray(target, dtype=float)
+        return np.repeat(tg, k, axis=0) if k > 1 else tg
+
+    def _segment(self, r: _Rollout, e: _Engine) -> None:
+        """Roll r out for one more segment on engine e, from its last state and warm start."""
+        k0 = r.done
+        k1 = min(r.controls.shape[0], k0 + self._segment_steps)
+        init = self._initial_2d if k0 == 0 else r.state[k0 - 1:k0]
+        e.rollout.rollout([self.model], [e.data], init, r.controls[None, k0:k1], initial_warmstart=r.warm,
+                          state=r.state[None, k0:k1], sensordata=r.sens[None, k0:k1], skip_checks=True,
+                          nstep=k1 - k0)
+        r.warm = e.data.qacc_warmstart[None].copy()
+        r.done = k1
+        warn = _take_warnings(e.data)
+        if warn:  # MuJoCo's rollout stops a rollout after a warning and repeats its last state: so do we
+            for name, num in warn.items():
+                r.warnings[name] = r.warnings.get(name, 0) + num
+            r.frozen = True
+
+    def _advance(self, r: _Rollout, e: _Engine) -> bool:
+        """One segment on this thread; whether r goes on."""
+        try:
+            self._segment(r, e)
+        except Exception as exc:  # noqa: BLE001 - an engine error is this gait's failed record
+            r.error = str(exc)
+        return self._continues(r)
+
+    def _continues(self, r: _Rollout) -> bool:
+        """Whether r needs another segment: not failed, not frozen by a warning, not diverged, not at its end."""
+        if r.error or r.frozen or r.done >= r.controls.shape[0]:
+            return False
+        k = self.settings.substeps
+        c0 = max(0, r.checked - 1)  # the last control sample checked before, for the jump across segments
+        c1 = r.done // k
+        st = r.state[k - 1 + c0 * k:c1 * k:k]
+        r.checked = c1
+        qpos = st[:, self._off_qpos:self._off_qpos + self.model.nq]
+        qvel = st[:, self._off_qvel:self._off_qvel + self.model.nv]
+        if not (np.isfinite(qpos).all() and np.isfinite(qvel).all()):
+            r.diverged = "non-finite state"
+            return False
+        jump = np.abs(np.diff(qpos[:, self._qadr], axis=0)).max(initial=0.0)
+        if jump > _JUMP_RAD:
+            r.diverged = f"joint jumped {jump:.2f} rad in one step (engine reset)"
+            return False
+        return True
+
+    def _finish(self, r: _Rollout, target: NDArray[np.float64], walk_start: int, copy: bool) -> Trace:
+        """The Trace of a gait that ran to its end, stopped or failed."""
+        if r.error:
+            tr = _failed(self, target, walk_start, "error", f"mujoco: {r.error}")
+        elif r.diverged:
+            tr = _failed(self, target, walk_start, "diverged", r.diverged)
+        else:
+            if r.frozen and r.done < r.controls.shape[0]:  # the rest of the rollout holds its last state
+                r.state[r.done:] = r.state[r.done - 1]
+                r.sens[r.done:] = r.sens[r.done - 1]
+            tr = self._trace(r.state, r.sens, target, r.n_ctrl, walk_start, copy=copy)
+            if r.frozen and tr.status == "ok":  # not a simulation of the whole gait (a reset is caught above)
+                bad = sorted(r.warnings)
+                tr.status = "diverged" if any(w in _DIVERGENCE_WARNINGS for w in bad) else "error"
+                t = r.state[:r.done, 0]  # simulated time after each step: it stops where MuJoCo stopped
+                stall = np.flatnonzero(np.diff(t) <= 0)
+                tr.message = f"MuJoCo stopped the rollout at t = {t[stall[0]] if stall.size else t[-1]:.3f} s: " + \
+                    ", ".join(bad)
+        tr.warnings.update(r.warnings)
+        return tr
 
     def _block(self, sd: NDArray[np.float64], first: str, count: int, width: int) -> NDArray[np.float64]:
         """A contiguous run of `count` sensors of `width` values starting at sensor `first`, as (T, count, width)."""
@@ -201,30 +351,29 @@ class MujocoBackend(Backend):
             re.sub(r"<sensor>.*</sensor>", "", self.xml, flags=re.S))
         datas = [mujoco.MjData(bare) for _ in range(max(1, n_workers))]
         n = int(max(t.shape[0] for t in targets))
-        steps = 0
+        chunks = [self._controls(targets[i:i + self.settings.chunk], n)
+                  for i in range(0, len(targets), self.settings.chunk)]
+        width, steps = chunks[0].shape[0], int(sum(c.shape[0] * c.shape[1] for c in chunks))
+        # output buffers written once before the clock starts, reused by every chunk (as simulate() does)
+        state = np.zeros((width, chunks[0].shape[1], self.initial_state.size))
+        sens = np.zeros((width, chunks[0].shape[1], bare.nsensordata))
         t0 = time.perf_counter()
-        for start in range(0, len(targets), self.settings.chunk):
-            controls = self._controls(targets[start:start + self.settings.chunk], n)
-            init = np.broadcast_to(self.initial_state, (controls.shape[0], self.initial_state.size))
-            rollout.rollout(bare, datas, init, controls, persistent_pool=len(datas) > 1)
-            steps += controls.shape[0] * controls.shape[1]
+        for controls in chunks:
+            b = controls.shape[0]
+            init = np.broadcast_to(self.initial_state, (b, self.initial_state.size))
+            rollout.rollout(bare, datas, init, controls, state=state[:b], sensordata=sens[:b],
+                            persistent_pool=len(datas) > 1)
         return steps / (time.perf_counter() - t0)
 
 
-def _take_warnings(datas: Sequence[mujoco.MjData]) -> dict[str, int]:
-    """MuJoCo warning counts of the engine threads since the last call, then reset them.
-
-    The threads share a chunk's rollouts, so a warning is attributed to its chunk (up to `chunk` gaits),
-    not to one rollout; a diverged rollout is still found per gait by _check_divergence.
-    """
+def _take_warnings(data: mujoco.MjData) -> dict[str, int]:
+    """MuJoCo warning counts of one engine since its last rollout call started (which reset them)."""
     warn: dict[str, int] = {}
-    for d in datas:
-        for wi in range(int(mujoco.mjtWarning.mjNWARNING)):
-            num = int(d.warning[wi].number)
-            if num:
-                name = mujoco.mjtWarning(wi).name
-                warn[name] = warn.get(name, 0) + num
-                d.warning[wi].number = 0
+    for wi in range(int(mujoco.mjtWarning.mjNWARNING)):
+        num = int(data.warning[wi].number)
+        if num:
+            warn[mujoco.mjtWarning(wi).name] = num
+            data.warning[wi].number = 0
     return warn
 
 
