@@ -29,6 +29,12 @@ def _batch(n: int = 5, seed: int = 4) -> tuple[Evaluator, list[np.ndarray], list
     return ev, [p.q_target for p in plans], [p.schedule.walk_start for p in plans]
 
 
+def _mujoco(ev: Evaluator) -> MujocoBackend:
+    be = ev.backend
+    assert isinstance(be, MujocoBackend)
+    return be
+
+
 def _uninterrupted(be: MujocoBackend, target: np.ndarray, walk_start: int) -> Trace:
     """One MuJoCo rollout of the whole gait (no segments), read out by the backend."""
     ctrl = be._controls([target], target.shape[0])
@@ -39,7 +45,7 @@ def _uninterrupted(be: MujocoBackend, target: np.ndarray, walk_start: int) -> Tr
 @pytest.mark.parametrize("workers", [1, 3])
 def test_segments_equal_one_uninterrupted_rollout(workers: int) -> None:
     ev, targets, starts = _batch()
-    be = ev.backend
+    be = _mujoco(ev)
     assert len({t.shape[0] for t in targets}) > 1 and max(t.shape[0] for t in targets) > 2 * be._segment_steps
     got = be.simulate(targets, starts, workers)
     for tg, ws, tr in zip(targets, starts, got, strict=True):
@@ -64,7 +70,7 @@ def test_consume_gets_every_gait_once_in_any_order() -> None:
 
 def test_diverging_gait_stops_after_its_first_segment(monkeypatch: pytest.MonkeyPatch) -> None:
     ev, targets, starts = _batch(2)
-    be = ev.backend
+    be = _mujoco(ev)
     be.model.opt.timestep = 0.05  # 12x the control period: the servos blow up within the first second
     calls: list[int] = []
     segment = MujocoBackend._segment
@@ -87,6 +93,6 @@ def test_a_stopped_rollout_fails_only_its_own_gait() -> None:
     got = ev.backend.simulate([targets[0], bad, targets[2]], starts, 2)
     assert got[1].status == "error" and "mjWARN_BADCTRL" in got[1].message and got[1].warnings
     for i in (0, 2):  # the others are untouched and carry no warning of the bad gait
-        ref = _uninterrupted(ev.backend, targets[i], starts[i])
+        ref = _uninterrupted(_mujoco(ev), targets[i], starts[i])
         assert got[i].status == "ok" and not got[i].warnings
         assert np.array_equal(got[i].joint_force, ref.joint_force)
