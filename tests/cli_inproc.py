@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import sys
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,15 +30,16 @@ class Result:
 def cli(*args: str, cwd: Path | None = None) -> Result:
     """modgait ARGS in this process (SystemExit caught), in `cwd` if given."""
     out, err = io.StringIO(), io.StringIO()
-    old = os.getcwd()
+    old, old_argv = os.getcwd(), sys.argv
     if cwd is not None:
         os.chdir(cwd)
     code: int = 0
     tb = None
     try:
+        sys.argv = ["modgait", *(str(a) for a in args)]  # as the console script sees it (the run lock records it)
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
             try:
-                main([str(a) for a in args])
+                main(sys.argv[1:])
             except SystemExit as exc:
                 code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
     except Exception:  # noqa: BLE001 - the contract under test: nothing but SystemExit leaves main()
@@ -45,6 +47,7 @@ def cli(*args: str, cwd: Path | None = None) -> Result:
         code = -1
     finally:
         os.chdir(old)
+        sys.argv = old_argv
     return Result(code, out.getvalue(), err.getvalue(), tb)
 
 
