@@ -69,6 +69,10 @@ def _crc_from_spec(data: bytes) -> int:
     return crc ^ c["xor_out"]
 
 
+def test_start_ranges_match_the_spec():
+    assert tuple(LINK["start"]["sample_period_us"]) == pr.START_PERIOD_US
+
+
 def test_crc_matches_the_spec():
     assert pr.crc16_ccitt_false(b"123456789") == LINK["crc"]["check"] == _crc_from_spec(b"123456789")
     rng = random.Random(7)

@@ -109,6 +109,7 @@ class ControllerState(IntEnum):
 
 
 # ---------------------------------------------------------------------------------------------- payloads
+START_PERIOD_US = (1_000, 50_000)  # sample periods a controller accepts in START (protocol/link.toml [start])
 START_FMT = "<BBIffff"  # n_joints, flags, sample_period_us, kp, kd, velocity_limit, torque_limit
 START_FIXED = struct.calcsize(START_FMT)  # 22 bytes, followed by n_joints * (lo int16, hi int16)
 ACK_FMT = "<BB"  # acked message type, AckStatus

@@ -39,6 +39,7 @@ from modgait.deploy.ports import BytePort
 from modgait.deploy.protocol import (
     BROADCAST_LEG,
     SOF,
+    START_PERIOD_US,
     AckStatus,
     ControllerState,
     ControllerStatus,
@@ -62,7 +63,8 @@ LIMIT_TOLERANCE_RAD = 1e-6
 def start_plausible(p: StartParams) -> bool:
     """Whether START parameters are within what a CyberGear leg can take (period 1 to 50 ms, the motor's ranges)."""
     finite = all(math.isfinite(v) for v in (p.kp, p.kd, p.velocity_limit_rad_s, p.torque_limit_nm))
-    return (finite and 1_000 <= p.sample_period_us <= 50_000 and 0 < p.kp <= motor.KP_MAX
+    lo, hi = START_PERIOD_US
+    return (finite and lo <= p.sample_period_us <= hi and 0 < p.kp <= motor.KP_MAX
             and motor.KD_MIN <= p.kd <= motor.KD_MAX and 0 < p.velocity_limit_rad_s <= motor.V_MAX
             and 0 < p.torque_limit_nm <= motor.T_MAX
             and all(motor.P_MIN <= lo <= hi <= motor.P_MAX for lo, hi in p.position_limits_rad))
