@@ -57,22 +57,32 @@ def bench(
     engine: EngineOpt = None,
     engines: Annotated[bool, typer.Option("--engines", help="MuJoCo vs PyBullet side by side")] = False,
     optimize: Annotated[bool, typer.Option("--optimize", help="time the paper's default optimisation")] = False,
+    reference: Annotated[bool, typer.Option("--reference", help="with --optimize: repeat it with the reference "
+                                            "contact model (sim.contact) in the same run")] = False,
+    dask: Annotated[int | None, typer.Option("--dask", help="evaluations/s on local Dask clusters of 1 and N "
+                                             "workers, per-task overhead")] = None,
 ) -> None:
     """Measure throughput: evaluations/s, steps/s end to end vs raw engine stepping, in one run."""
     from modgait.experiments import bench as b  # deferred: pulls in pymoo (the optimisation benchmark)
 
-    if engines and optimize:
-        raise UserError("--engines, --optimize: choose one benchmark")
-    unused = (("--engine", engine, engines), ("--n", n, optimize), ("--seconds", seconds, optimize))
+    chosen = [f for f, on in (("--engines", engines), ("--optimize", optimize), ("--dask", dask is not None)) if on]
+    if len(chosen) > 1:
+        raise UserError(f"{', '.join(chosen)}: choose one benchmark")
+    if reference and not optimize:
+        raise UserError("--reference: only with --optimize (`modgait bench` always measures the reference model)")
+    unused = (("--engine", engine, engines or dask is not None), ("--n", n, optimize), ("--seconds", seconds, optimize),
+              ("--workers", workers or None, dask is not None))
     ignored = [f for f, v, off in unused if v is not None and off]
     if ignored:  # an option the chosen benchmark would silently ignore
-        raise UserError(f"{', '.join(ignored)}: not used by {'--engines' if engines else '--optimize'} "
+        raise UserError(f"{', '.join(ignored)}: not used by {chosen[0]} "
                         "(it runs its own fixed workload); drop it")
     n, seconds = (91 if n is None else n), (10.0 if seconds is None else seconds)
     if engines:
         res = b.bench_engines(n=n, seconds=seconds, workers=workers)
+    elif dask is not None:
+        res = b.bench_dask(dask, n=n, seconds=seconds)
     elif optimize:
-        res = b.bench_optimize(workers=workers, engine=engine or "mujoco")
+        res = b.bench_optimize(workers=workers, engine=engine or "mujoco", reference=reference)
     else:
         res = b.bench_evaluate(n=n, seconds=seconds, workers=workers, engine=engine or "mujoco")
     if json_out:

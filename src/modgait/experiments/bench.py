@@ -13,9 +13,11 @@ from modgait.core.errors import UserError
 from modgait.optimize.bench import bench_default_optimisation
 from modgait.problem.config import ProblemConfig
 from modgait.problem.evaluator import Evaluator
+from modgait.problem.optimize_config import OptimizeConfig
 from modgait.sim.base import MAX_WALK_S, SimSettings
 
 BENCH_SEED = 20240607
+REPEATS = 2  # `modgait bench` measures each rate this many times (alternating models) and keeps the best
 MAX_BENCH_EVALS = 100_000
 MAX_WORKERS = 4096
 
@@ -34,9 +36,13 @@ def check_batch(n: int, seconds: float) -> None:
         raise UserError(f"--seconds: {seconds:g} must be in (0, {MAX_WALK_S:g}] s of walking per gait")
 
 
-def bench_problem(engine: str, seconds: float) -> ProblemConfig:
-    """The benchmark workload: hexapod, tripod, flat, each gait simulated for `seconds` of walking."""
-    sim = SimSettings(cycles=20.0, max_walk_s=seconds, settle_s=0.0, ramp_s=0.25)
+def bench_problem(engine: str, seconds: float, contact: str | None = None) -> ProblemConfig:
+    """The benchmark workload: hexapod, tripod, flat, each gait simulated for `seconds` of walking.
+
+    contact: the MuJoCo contact model (sim.contact; None = the default).
+    """
+    sim = SimSettings.model_validate({"cycles": 20.0, "max_walk_s": seconds, "settle_s": 0.0, "ramp_s": 0.25,
+                                      **({} if contact is None else {"contact": contact})})
     return ProblemConfig(robot="hexapod", engine=engine, gait={"pattern": "tripod"}, sim=sim)  # type: ignore[arg-type]
 
 
@@ -46,38 +52,104 @@ def random_batch(ev: Evaluator, n: int, seed: int = BENCH_SEED) -> np.ndarray:
     return ev.lower + rng.random((n, ev.n_var)) * (ev.upper - ev.lower)
 
 
-def bench_evaluate(n: int = 91, seconds: float = 10.0, workers: int = 0, engine: str = "mujoco") -> dict[str, Any]:
-    """Evaluations/s end to end vs the raw engine step rate of the same model and controls."""
+def bench_evaluate(n: int = 91, seconds: float = 10.0, workers: int = 0, engine: str = "mujoco",
+                   reference: bool = True, repeats: int = REPEATS) -> dict[str, Any]:
+    """Evaluations/s end to end vs the raw engine step rate of the same model and controls.
+
+    For MuJoCo with `reference`, the same batch also runs with the reference contact model (sim.contact =
+    "reference"); every rate is measured `repeats` times, the models alternating, and the best kept.
+    """
     check_batch(n, seconds)
     w = _workers(workers)
     ev = Evaluator(bench_problem(engine, seconds))
+    runs = {"": ev}
+    if engine == "mujoco" and reference:
+        runs["reference_"] = Evaluator(bench_problem(engine, seconds, "reference"))
     xs = random_batch(ev, n)
-    ev.evaluate(xs[:2], n_workers=w)  # warm up (model compile, thread pool)
-    t0 = time.perf_counter()
-    res = ev.evaluate(xs, n_workers=w)
-    wall = time.perf_counter() - t0
+    for e in runs.values():
+        e.evaluate(xs[:2], n_workers=w)  # warm up (model compile, thread pool)
     steps = sum(ev.schedule(x).n_steps for x in xs)
     targets = [ev.plan(x).q_target for x in xs]
-    raw = ev.backend.raw_step_rate(targets, w)
-    bare = ev.backend.raw_step_rate(targets, w, with_sensors=False)
-    e2e = steps / wall
-    return {"engine": engine, "workers": w, "n_evals": n, "sim_seconds_each": seconds, "wall_s": wall,
-            "evals_per_s": n / wall, "end_to_end_steps_per_s": e2e, "raw_steps_per_s": raw,
-            "ratio": e2e / raw, "sensorless_steps_per_s": bare, "sensor_cost_share": 1 - raw / bare,
-            "failed": sum(r.metrics.status != "ok" for r in res)}
+    wall: dict[str, float] = {}
+    raw: dict[str, float] = {}
+    failed = 0
+    bare = 0.0
+    for _ in range(max(1, repeats)):
+        for tag, e in runs.items():
+            t0 = time.perf_counter()
+            res = e.evaluate(xs, n_workers=w)
+            wall[tag] = min(wall.get(tag, math.inf), time.perf_counter() - t0)
+            raw[tag] = max(raw.get(tag, 0.0), e.backend.raw_step_rate(targets, w))
+            if not tag:
+                failed = sum(r.metrics.status != "ok" for r in res)
+        bare = max(bare, ev.backend.raw_step_rate(targets, w, with_sensors=False))
+    e2e = steps / wall[""]
+    out: dict[str, Any] = {
+        "engine": engine, "workers": w, "n_evals": n, "sim_seconds_each": seconds, "contact": ev.cfg.sim.contact,
+        "wall_s": wall[""], "evals_per_s": n / wall[""], "end_to_end_steps_per_s": e2e, "raw_steps_per_s": raw[""],
+        "ratio": e2e / raw[""], "sensorless_steps_per_s": bare, "sensor_cost_share": 1 - raw[""] / bare,
+        "failed": failed, "repeats": max(1, repeats)}
+    if "reference_" in runs:
+        ref_e2e = steps / wall["reference_"]
+        out.update({"reference_raw_steps_per_s": raw["reference_"], "speedup_vs_reference": raw[""] / raw["reference_"],
+                    "reference_end_to_end_steps_per_s": ref_e2e, "end_to_end_speedup_vs_reference": e2e / ref_e2e})
+    return out
 
 
 def bench_engines(n: int = 91, seconds: float = 10.0, workers: int = 0) -> dict[str, Any]:
     """The same batch on MuJoCo and PyBullet, one after the other in one run."""
     check_batch(n, seconds)
     _workers(workers)
-    mj = bench_evaluate(n, seconds, workers, "mujoco")
-    pb = bench_evaluate(n, seconds, workers, "pybullet")
+    mj = bench_evaluate(n, seconds, workers, "mujoco", reference=False, repeats=1)
+    pb = bench_evaluate(n, seconds, workers, "pybullet", repeats=1)
     return {"n_evals": n, "workers": mj["workers"], "mujoco_evals_per_s": mj["evals_per_s"],
             "pybullet_evals_per_s": pb["evals_per_s"], "ratio": mj["evals_per_s"] / pb["evals_per_s"],
             "mujoco_raw_steps_per_s": mj["raw_steps_per_s"], "pybullet_raw_steps_per_s": pb["raw_steps_per_s"]}
 
 
-def bench_optimize(workers: int = 0, engine: str = "mujoco") -> dict[str, Any]:
-    """Time the paper's default optimisation (delegates to modgait.optimize)."""
-    return bench_default_optimisation(workers=_workers(workers), engine=engine)
+def bench_optimize(workers: int = 0, engine: str = "mujoco", reference: bool = False) -> dict[str, Any]:
+    """Time the paper's default optimisation (delegates to modgait.optimize); `reference`: again with the
+    reference contact model, in the same invocation."""
+    return bench_default_optimisation(workers=_workers(workers), engine=engine, reference=reference)
+
+
+def bench_dask(workers: int, n: int = 91, seconds: float = 10.0) -> dict[str, Any]:
+    """Evaluations/s of the benchmark batch on a local Dask cluster of 1 and of `workers` worker processes.
+
+    Each cluster first evaluates a warm-up batch (every worker compiles its model), then the batch is timed.
+    The runner cuts it into tasks (its auto chunk, sized from the overhead measured so far); per task it records
+    the client's wall time from submission to result and the worker's time inside the evaluations.
+    task_overhead_s is the median of their difference (serialisation, scheduling, transfer, polling),
+    overhead_share its sum over the tasks' wall time, eval_s the worker time per evaluation.
+    """
+    # deferred: dask and distributed are slow to import and only needed here
+    from modgait.optimize.runners import DaskRunner
+
+    check_batch(n, seconds)
+    if not 1 <= workers <= MAX_WORKERS:
+        raise UserError(f"--dask: {workers} workers; use 1 .. {MAX_WORKERS}")
+    problem = bench_problem("mujoco", seconds)
+    xs = random_batch(Evaluator(problem), n)
+    out: dict[str, Any] = {"n_evals": n, "sim_seconds_each": seconds, "workers": workers}
+    for k in sorted({1, workers}):
+        cfg = OptimizeConfig(problem=problem, runner="dask", dask_local=k)
+        runner = DaskRunner(problem, cfg)
+        try:
+            runner.client.wait_for_workers(k)
+            runner.evaluate(xs[:2 * k], generation=0)  # warm-up: every worker builds its evaluator; the runner
+            warm = len(runner.task_stats)  # measures the per-task overhead the timed batch's chunks are cut for
+            t0 = time.perf_counter()
+            runner.evaluate(xs, generation=1)
+            wall = time.perf_counter() - t0
+            stats = runner.task_stats[warm:]
+        finally:
+            runner.close()
+        latency = sum(t.latency_s for t in stats)
+        compute = sum(t.compute_s for t in stats)
+        out.update({f"dask{k}_wall_s": wall, f"dask{k}_evals_per_s": n / wall, f"dask{k}_tasks": len(stats),
+                    f"dask{k}_chunk": max(t.n_evals for t in stats),
+                    f"dask{k}_eval_s": compute / max(1, sum(t.n_evals for t in stats)),
+                    f"dask{k}_task_overhead_s": float(np.median([t.latency_s - t.compute_s for t in stats])),
+                    f"dask{k}_overhead_share": (latency - compute) / latency})
+    out["scaling_efficiency"] = out[f"dask{workers}_evals_per_s"] / (workers * out["dask1_evals_per_s"])
+    return out

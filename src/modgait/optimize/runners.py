@@ -16,7 +16,7 @@ import uuid
 import warnings
 from abc import ABC, abstractmethod
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import partial
 from typing import Any
@@ -35,9 +35,11 @@ from modgait.sim.base import backend_registry, register_backend
 log = logging.getLogger("modgait.optimize")
 
 OnDone = Callable[[int], None] | None
+Worlds = Sequence[int | None] | None  # one world seed per decision vector (None: the nominal model)
 NOMINAL_TASK = 16  # evaluations per thread that one task_timeout_s covers on the in-process runners
 POLL_S = 0.005  # how often the Dask runner looks for finished / overdue tasks
 WATCH_S = 0.25  # how often it asks the scheduler which submitted tasks a worker executes
+TASK_OVERHEAD_SHARE = 0.05  # auto chunks are long enough that a task's scheduling costs < 5 % of its time
 
 
 def available_cores() -> int:
@@ -95,8 +97,9 @@ class Runner(ABC):
     name = ""
 
     @abstractmethod
-    def evaluate(self, xs: NDArray[np.float64], generation: int, on_done: OnDone = None) -> list[Outcome]:
-        """One Outcome per row of xs, in order; failures are Outcomes too."""
+    def evaluate(self, xs: NDArray[np.float64], generation: int, on_done: OnDone = None,
+                 worlds: Worlds = None) -> list[Outcome]:
+        """One Outcome per row of xs, in order; failures are Outcomes too. worlds[i]: row i's world seed."""
 
     @property
     @abstractmethod
@@ -131,7 +134,8 @@ class LocalRunner(Runner):
         """Threads of the batch path."""
         return self.n_workers
 
-    def evaluate(self, xs: NDArray[np.float64], generation: int, on_done: OnDone = None) -> list[Outcome]:
+    def evaluate(self, xs: NDArray[np.float64], generation: int, on_done: OnDone = None,
+                 worlds: Worlds = None) -> list[Outcome]:
         """Evaluate the batch; isolate the vectors one by one if the batch fails."""
         xs = np.atleast_2d(np.asarray(xs, float))
         if len(xs) == 0:
@@ -144,7 +148,8 @@ class LocalRunner(Runner):
             if live[0] and on_done is not None:
                 on_done(n)
 
-        kind, val, dt = call_with_timeout(lambda: ev.evaluate(xs, self.n_workers, on_done=report), budget)
+        kind, val, dt = call_with_timeout(lambda: ev.evaluate(xs, self.n_workers, on_done=report, worlds=worlds),
+                                          budget)
         live[0] = False
         if kind == "ok":
             return [Outcome(guard_metrics(e.metrics), dt / len(xs), 1) for e in val]
@@ -152,8 +157,9 @@ class LocalRunner(Runner):
         log.warning("generation %d: the batch of %d evaluations %s; evaluating them one by one", generation,
                     len(xs), why)
         out: list[Outcome] = []
-        for x in xs:
-            kind, val, dt = call_with_timeout(partial(ev.evaluate, x[None], 1), self.task_timeout_s)
+        for i, x in enumerate(xs):
+            one = None if worlds is None else [worlds[i]]
+            kind, val, dt = call_with_timeout(partial(ev.evaluate, x[None], 1, worlds=one), self.task_timeout_s)
             if kind == "ok":
                 m = val[0].metrics
             elif kind == "timeout":
@@ -164,8 +170,8 @@ class LocalRunner(Runner):
         return out
 
 
-def run_chunk(problem: ProblemConfig, xs: NDArray[np.float64],
-              registry: dict[str, str]) -> list[tuple[Metrics, float]]:
+def run_chunk(problem: ProblemConfig, xs: NDArray[np.float64], registry: dict[str, str],
+              worlds: Worlds = None) -> list[tuple[Metrics, float]]:
     """Dask task: evaluate a chunk on this worker with its cached evaluator; (metrics, wall_s per evaluation)."""
     known = backend_registry()
     for name, spec in registry.items():
@@ -173,7 +179,7 @@ def run_chunk(problem: ProblemConfig, xs: NDArray[np.float64],
             register_backend(name, spec)
     ev = cached_evaluator(problem)
     t0 = time.perf_counter()
-    res = ev.evaluate(xs, n_workers=1)
+    res = ev.evaluate(xs, n_workers=1, worlds=worlds)
     dt = (time.perf_counter() - t0) / max(1, len(xs))
     return [(r.metrics, dt) for r in res]
 
@@ -183,6 +189,17 @@ class _Task:
     items: tuple[int, ...]
     attempt: int
     requeued: int = 0  # times lost to a worker restart the runner itself ordered (not counted as attempts)
+    submitted: float = 0.0  # time.perf_counter() at submission
+
+
+@dataclass(frozen=True)
+class TaskStat:
+    """One finished Dask task: its evaluations, the client's wall time from submission to result, and the
+    worker's time inside the evaluations (the difference is the task's scheduling and transfer overhead)."""
+
+    n_evals: int
+    latency_s: float
+    compute_s: float
 
 
 MAX_REQUEUE = 3
@@ -215,6 +232,7 @@ class DaskRunner(Runner):
         self._collateral: set[str] = set()  # keys that were on a worker the runner restarted
         self._restarted: set[str] = set()  # addresses of workers the runner restarted
         self._restarts: list[threading.Thread] = []
+        self.task_stats: list[TaskStat] = []  # every finished task, for the chunk size and `bench --dask`
         self.cluster: Any = None
         self.client: Any  # distributed is untyped
         if cfg.scheduler:
@@ -254,7 +272,8 @@ class DaskRunner(Runner):
             if self.cluster is not None:
                 self.cluster.close()
 
-    def evaluate(self, xs: NDArray[np.float64], generation: int, on_done: OnDone = None) -> list[Outcome]:
+    def evaluate(self, xs: NDArray[np.float64], generation: int, on_done: OnDone = None,
+                 worlds: Worlds = None) -> list[Outcome]:
         """Submit the batch in chunks, gather with as_completed, retry failed chunks as single evaluations."""
         # deferred: distributed is slow to import (see __init__)
         from distributed import as_completed
@@ -262,7 +281,7 @@ class DaskRunner(Runner):
         xs = np.atleast_2d(np.asarray(xs, float))
         out: list[Outcome | None] = [None] * len(xs)
         threads = self.n_threads
-        size = self.chunk or max(1, math.ceil(len(xs) / (4 * threads)))
+        size = self.chunk or self.auto_chunk(len(xs), threads)
         queue = deque(_Task(tuple(range(s, min(s + size, len(xs)))), 1) for s in range(0, len(xs), size))
         inflight: dict[str, list[Any]] = {}  # key -> [future, task, start time or None until it runs]
         ac: Any = as_completed(loop=self.client.loop)  # type: ignore[no-untyped-call]
@@ -273,7 +292,9 @@ class DaskRunner(Runner):
                 self._seq += 1
                 key = (f"modgait-{self.token}-g{generation}-i{task.items[0]}-n{len(task.items)}-a{task.attempt}"
                        f"-{self._seq}")
-                fut = self.client.submit(run_chunk, self.problem, xs[list(task.items)], self.registry, key=key)
+                task.submitted = time.perf_counter()
+                part = None if worlds is None else [worlds[i] for i in task.items]
+                fut = self.client.submit(run_chunk, self.problem, xs[list(task.items)], self.registry, part, key=key)
                 inflight[key] = [fut, task, None]
                 ac.add(fut)
             ready = ac.next_batch(block=False) if ac.has_ready() else []
@@ -297,6 +318,19 @@ class DaskRunner(Runner):
                 time.sleep(POLL_S)
         return [o for o in out if o is not None]
 
+    def auto_chunk(self, n: int, threads: int) -> int:
+        """Evaluations per task for a batch of n: ⌈n / (4 threads)⌉, raised so that the per-task overhead measured
+        on the tasks so far stays under TASK_OVERHEAD_SHARE of a task's time, but never above ⌈n / threads⌉ (a
+        batch too small for the cluster is best cut once per thread)."""
+        size = max(1, math.ceil(n / (4 * threads)))
+        done = self.task_stats[-4 * threads:]  # the recent tasks (the cluster or the load may change)
+        compute = sum(t.compute_s for t in done)
+        if done and compute > 0:
+            overhead = float(np.median([max(0.0, t.latency_s - t.compute_s) for t in done]))
+            per_eval = compute / sum(t.n_evals for t in done)
+            size = max(size, math.ceil(overhead / (TASK_OVERHEAD_SHARE * per_eval)))
+        return min(size, max(1, math.ceil(n / threads)))
+
     def _stamp_started(self, inflight: dict[str, list[Any]], now: float) -> None:
         """Start the timer of tasks a worker runs (from the workers' heartbeats; queued tasks do not count)."""
         if all(e[2] is not None for e in inflight.values()):
@@ -319,6 +353,8 @@ class DaskRunner(Runner):
                 return
             for i, (m, wall) in zip(task.items, results, strict=True):
                 out[i] = Outcome(guard_metrics(m), float(wall), task.attempt)
+            self.task_stats.append(TaskStat(len(task.items), time.perf_counter() - task.submitted,
+                                            float(sum(w for _, w in results))))
             if on_done is not None:
                 on_done(len(task.items))
             return

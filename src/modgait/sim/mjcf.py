@@ -43,6 +43,8 @@ class ContactModel:
     noslip_iterations: int = 0
     pairs: bool = False  # explicit robot-terrain geom pairs instead of broad- and mid-phase collision detection
     islands: bool = True  # MuJoCo's constraint islands (one island anyway when the legs share the base)
+    jacobian: str = "auto"  # constraint Jacobian: auto (dense below 60 dofs) | dense | sparse
+    integrator: str = "implicitfast"  # implicitfast: the servo damping implicit; Euler: explicit
 
 
 CONTACT_MODELS: dict[str, ContactModel] = {
@@ -74,12 +76,14 @@ def to_mjcf(robot: MultiBody, terrain: TerrainConfig, dt: float, substeps: int =
     cm = contact_model(contact)
     root = ET.Element("mujoco", model=robot.name)
     ET.SubElement(root, "compiler", angle="radian", inertiafromgeom="false", autolimits="true")
-    opt = {"timestep": _f(dt / substeps), "integrator": "implicitfast", "gravity": _f(terrain.gravity()),
+    opt = {"timestep": _f(dt / substeps), "integrator": cm.integrator, "gravity": _f(terrain.gravity()),
            "cone": cm.cone, "impratio": f"{cm.impratio:g}"}
     if cm.tolerance != ContactModel.tolerance:
         opt["tolerance"] = f"{cm.tolerance:g}"
     if cm.noslip_iterations:
         opt["noslip_iterations"] = str(cm.noslip_iterations)
+    if cm.jacobian != ContactModel.jacobian:
+        opt["jacobian"] = cm.jacobian
     option = ET.SubElement(root, "option", opt)
     if not cm.islands:
         ET.SubElement(option, "flag", island="disable")
