@@ -81,8 +81,9 @@ def test_ik_round_trip_within_1mm_and_unreachable_counted():
         assert np.all(qf >= ranges[:, 0] - 1e-12) and np.all(qf <= ranges[:, 1] + 1e-12)
     feet = np.array([leg.stand_foot_base for leg in robot.legs])[None].repeat(3, axis=0)
     feet[1, 0, 0] += 5.0
-    _, clamped = robot_ik(robot, feet)
+    _, clamped, error = robot_ik(robot, feet)
     assert clamped.sum() == 1
+    assert error[1, 0] > 4.0 and error[~clamped].max() < 1e-9  # how far the clamped foot stays from its target
 
 
 def test_standing_pose_reaches_nominal_feet():

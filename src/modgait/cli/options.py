@@ -18,7 +18,8 @@ from modgait.problem.optimize_config import default_gait
 
 ConfigOpt = Annotated[Path | None, typer.Option("--config", help="problem TOML file (see README)")]
 RobotOpt = Annotated[str | None, typer.Option("--robot", help="preset (quadruped, hexapod) or robot TOML file")]
-GaitOpt = Annotated[str | None, typer.Option("--gait", help="trot | tripod | tetrapod | wave | custom")]
+GaitOpt = Annotated[str | None, typer.Option("--gait", help="trot | tripod | tetrapod | wave | ripple | alternating | "
+                                                           "custom")]
 PhasesOpt = Annotated[str | None, typer.Option("--phases", help="custom gait: comma-separated phase per leg")]
 TerrainOpt = Annotated[str | None, typer.Option("--terrain", help="flat | slope | step")]
 SlopeOpt = Annotated[float | None, typer.Option("--slope-deg", help="slope angle (deg), default 10")]

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from modgait.gait.ik import robot_ik, standing_pose
+from modgait.gait.ik import ik_error_p99, robot_ik, standing_pose
 from modgait.gait.params import GaitParams
 from modgait.gait.patterns import Pattern
 from modgait.robot.multibody import MultiBody
@@ -98,6 +98,7 @@ class JointPlan:
     clamped: int  # number of (step, leg) targets clamped to the workspace
     schedule: Schedule
     timing: Timing
+    ik_error_m: float = 0.0  # p99 distance between planned and reachable foot positions (m)
 
 
 def plan_joints(robot: MultiBody, pattern: Pattern, p: GaitParams, sched: Schedule,
@@ -117,6 +118,7 @@ def plan_joints(robot: MultiBody, pattern: Pattern, p: GaitParams, sched: Schedu
         stand_feet[None] + w * first,
         stand_feet[None] + off,
     ])
-    q, clamped = robot_ik(robot, feet)
-    q[:n_settle] = standing_pose(robot) if q_stand is None else q_stand
-    return JointPlan(q, swing, int(clamped.sum()), sched, timing(p))
+    stand = standing_pose(robot) if q_stand is None else q_stand
+    q, clamped, error = robot_ik(robot, feet, stand)
+    q[:n_settle] = stand
+    return JointPlan(q, swing, int(clamped.sum()), sched, timing(p), ik_error_p99(error))

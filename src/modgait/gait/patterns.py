@@ -1,7 +1,15 @@
-"""Gait phase tables as named data (leg numbering: front to rear, left before right)."""
+"""Gait phase tables: the paper's named ones for 4 and 6 legs, and generated families for any leg count.
+
+Leg numbering: front to rear, left before right (odd numbers on the left, even on the right). Generated families
+(docs/objectives.md): wave (one leg at a time, rear to front on the left, then on the right), ripple (a wave on each
+side, the right side trailing the left) and alternating (two groups, neighbours on a side and across in opposite
+groups; even leg counts). For 4 and 6 legs they coincide with the named gaits where those exist (wave: wave,
+ripple: trot / tetrapod, alternating: trot / tripod), which keep their tables and duty ranges.
+"""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from modgait.core.errors import UserError
@@ -45,6 +53,84 @@ PATTERNS: dict[str, Pattern] = {
 }
 
 
+GENERATED = ("wave", "ripple", "alternating")
+
+
+def duty_range_for(phases: tuple[float, ...]) -> tuple[float, float]:
+    """The duty-factor range of a generated gait, by the rule that gives the paper's three ranges.
+
+    Low: the smallest duty on a 0.01 grid above min_duty_for (no two phase groups swing at once): 0.51, 0.67 and
+    0.84 for 2, 3 and 6 groups. High: 1 - gap (0.15 + 0.9 gap) with gap = 1 - min_duty, which is 0.70, 0.85 and
+    0.95 for those (the paper's trot/tripod, tetrapod and wave ranges), rounded to 0.01.
+    """
+    need = min_duty_for(phases)
+    lo = (math.floor(need * 100 + 1e-9) + 1) / 100
+    gap = 1.0 - need
+    hi = round(1.0 - gap * (0.15 + 0.9 * gap), 2)
+    return lo, max(lo, min(hi, 0.99))
+
+
+def _sides(n_legs: int) -> tuple[list[int], list[int]]:
+    """Leg indices (0-based) on the left (odd leg numbers) and the right, each front to rear."""
+    return list(range(0, n_legs, 2)), list(range(1, n_legs, 2))
+
+
+def generated_phases(name: str, n_legs: int) -> tuple[float, ...]:
+    """The phase table of a generated family for `n_legs` legs (UserError: not defined for that count)."""
+    left, right = _sides(n_legs)
+    ph = [0.0] * n_legs
+    if name == "wave":
+        for k, i in enumerate(left[::-1] + right[::-1]):
+            ph[i] = k / n_legs
+    elif name == "ripple":
+        m = len(left)
+        lag = (m // 2) / m  # the right side trails the left by about half a cycle, on the left side's 1/m grid
+        for side, shift in ((left, 0.0), (right, lag)):
+            for k, i in enumerate(side[::-1]):
+                ph[i] = (k / m + shift) % 1.0
+    elif name == "alternating":
+        if n_legs % 2:
+            raise UserError(f"--gait: the alternating gait needs an even number of legs, the robot has {n_legs}; use "
+                            "wave or ripple")
+        for k, i in enumerate(left):
+            ph[i] = 0.5 * (k % 2)
+        for k, i in enumerate(right):
+            ph[i] = 0.5 * ((k + 1) % 2)
+    else:
+        raise UserError(f"--gait: unknown generated gait '{name}'; use one of {', '.join(GENERATED)}")
+    return tuple(round(p, 12) for p in ph)
+
+
+def generated_pattern(name: str, n_legs: int) -> Pattern:
+    """A generated family as a Pattern, with its duty range and the legs it keeps on the ground."""
+    phases = generated_phases(name, n_legs)
+    biggest = max(sum(1 for q in phases if abs(q - p) < 1e-9) for p in phases)
+    return Pattern(name, phases, duty_range_for(phases), n_legs - biggest)
+
+
+def same_gait(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
+    """Whether two phase tables are the same gait up to where the cycle starts."""
+    if len(a) != len(b):
+        return False
+    d = (a[0] - b[0]) % 1.0
+    return all(min(abs((x - y - d) % 1.0), 1.0 - abs((x - y - d) % 1.0)) < 1e-9 for x, y in zip(a, b, strict=True))
+
+
+def gaits_for(n_legs: int) -> list[str]:
+    """The distinct gaits a robot with n_legs can walk: the named ones of that count, then the generated families
+    that are not one of them (in GENERATED order)."""
+    names = [p.name for p in PATTERNS.values() if p.n_legs == n_legs]
+    tables = [PATTERNS[n].phases for n in names]
+    for name in GENERATED:
+        if name in names or (name == "alternating" and n_legs % 2):
+            continue
+        ph = generated_phases(name, n_legs)
+        if not any(same_gait(ph, t) for t in tables):
+            names.append(name)
+            tables.append(ph)
+    return names
+
+
 def get_pattern(
     name: str,
     n_legs: int,
@@ -63,16 +149,18 @@ def get_pattern(
         duty = custom_duty or (lo, max(lo, 0.95))
         biggest = max(sum(1 for q in custom_phases if abs(q - p) < 1e-9) for p in custom_phases)
         return Pattern("custom", tuple(custom_phases), duty, n_legs - biggest)
-    if name not in PATTERNS:
-        raise UserError(f"--gait: unknown gait '{name}'; use one of {', '.join([*PATTERNS, 'custom'])}")
+    if name not in PATTERNS and name not in GENERATED:
+        known = [*PATTERNS, *[g for g in GENERATED if g not in PATTERNS], "custom"]
+        raise UserError(f"--gait: unknown gait '{name}'; use one of {', '.join(known)}")
     if custom_phases is not None:  # a phase table next to a named gait would be silently ignored
         raise UserError(f"gait.phases (--phases): only the custom gait takes a phase table, the {name} gait has its "
                         "own; drop it or use --gait custom")
-    pat = PATTERNS[name]
-    if pat.n_legs != n_legs:
-        fits = [p.name for p in PATTERNS.values() if p.n_legs == n_legs] + ["custom"]
-        raise UserError(
-            f"--gait: '{name}' is a {pat.n_legs}-leg gait but the robot has {n_legs} legs; "
-            f"use one of {', '.join(fits)}"
-        )
-    return pat
+    pat = PATTERNS.get(name)
+    if pat is not None and pat.n_legs == n_legs:
+        return pat
+    if name in GENERATED:
+        return generated_pattern(name, n_legs)
+    fits = [*gaits_for(n_legs), "custom"]
+    assert pat is not None
+    raise UserError(f"--gait: '{name}' is a {pat.n_legs}-leg gait but the robot has {n_legs} legs; "
+                    f"use one of {', '.join(fits)}")

@@ -45,8 +45,9 @@ def targets_at(robot: MultiBody, pattern: Pattern, p: GaitParams, t: NDArray[np.
     w = np.clip((t - tl.settle_s) / ramp, 0.0, 1.0) if ramp > 0 else np.ones_like(t)
     w = (3 * w**2 - 2 * w**3)[:, None, None]
     feet = np.where(walk[:, None, None], stand_feet[None] + off, stand_feet[None] + w * first)
-    q, clamped = robot_ik(robot, feet)
+    stand = standing_pose(robot)
+    q, clamped, _ = robot_ik(robot, feet, stand)
     settle = t < tl.settle_s
-    q[settle] = standing_pose(robot)
+    q[settle] = stand
     clamped[settle] = False
     return q, clamped

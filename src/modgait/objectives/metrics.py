@@ -62,6 +62,7 @@ class Metrics:
     distance_y_m: float
     duration_s: float
     clamped_targets: int = 0
+    ik_error_m: float = 0.0  # p99 distance between planned and reachable foot positions (0.1 um resolution)
     period_s: float = float("nan")  # gait cycle period T
     cycles_evaluated: float = 0.0  # walking window / T
     cycle_violation: float = 0.0  # min_cycles - cycles_evaluated (<= 0: enough of the gait was simulated)
@@ -85,11 +86,11 @@ class Metrics:
 FAILED_VIOLATION = 1.0e3
 
 
-def failed_metrics(status: str, message: str, clamped: int = 0) -> Metrics:
+def failed_metrics(status: str, message: str, clamped: int = 0, ik_error_m: float = 0.0) -> Metrics:
     """Finite worst-case record for a simulation that failed (never NaN into the optimiser)."""
     return Metrics(status, failed_value("speed"), failed_value("stability"), failed_value("load"),
                    FAILED_VIOLATION, float("nan"), float("nan"), True, False, 0.0, 0.0, 0.0, clamped,
-                   cycle_violation=FAILED_VIOLATION, message=message)
+                   ik_error_m=round(float(ik_error_m), 7), cycle_violation=FAILED_VIOLATION, message=message)
 
 
 def speed(tr: Trace, s: ObjectiveSettings) -> tuple[float, float, float]:
@@ -144,10 +145,11 @@ def fell(tr: Trace, geo: Geometry, s: ObjectiveSettings) -> tuple[bool, str]:
 
 
 def compute_metrics(tr: Trace, geo: Geometry, terrain: TerrainConfig, s: ObjectiveSettings,
-                    clamped: int = 0, period_s: float | None = None) -> Metrics:
-    """All objectives, the constraint and the recorded metrics of one evaluation (period_s: the gait's T)."""
+                    clamped: int = 0, period_s: float | None = None, ik_error_m: float = 0.0) -> Metrics:
+    """All objectives, the constraint and the recorded metrics of one evaluation (period_s: the gait's T;
+    clamped, ik_error_m: what the planner could not reach)."""
     if tr.status != "ok":
-        return failed_metrics(tr.status, tr.message, clamped)
+        return failed_metrics(tr.status, tr.message, clamped, ik_error_m)
     w = tr.window()
     f_speed, dx, dy = speed(tr, s)
     f_stab = float(stability_series(tr).mean() / geo.d_nom_m)
@@ -159,7 +161,7 @@ def compute_metrics(tr: Trace, geo: Geometry, terrain: TerrainConfig, s: Objecti
     is_fell, why = fell(tr, geo, s)
     vals = [f_speed, f_stab, float(load_t.mean()), float(tau)]
     if not np.all(np.isfinite(vals)):
-        return failed_metrics("diverged", "non-finite objective", clamped)
+        return failed_metrics("diverged", "non-finite objective", clamped, ik_error_m)
     cycles = float((tr.n_steps - tr.walk_start) * tr.dt / period_s) if period_s else float("nan")
     peak_f = np.percentile(force, PEAK_PERCENTILE, axis=0)
     peak_m = np.percentile(bend, PEAK_PERCENTILE, axis=0)
@@ -186,6 +188,7 @@ def compute_metrics(tr: Trace, geo: Geometry, terrain: TerrainConfig, s: Objecti
         distance_y_m=dy,
         duration_s=float((tr.n_steps - tr.walk_start - 1) * tr.dt),
         clamped_targets=int(clamped),
+        ik_error_m=round(float(ik_error_m), 7),
         period_s=float(period_s) if period_s else float("nan"),
         cycles_evaluated=cycles,
         cycle_violation=float(s.min_cycles - cycles) if period_s else 0.0,

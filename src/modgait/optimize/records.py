@@ -32,7 +32,8 @@ def guard_metrics(m: Metrics) -> Metrics:
     vals = (m.speed, m.stability, m.load, m.torque_violation, m.cycle_violation)
     if all(isinstance(v, int | float) and math.isfinite(v) for v in vals):
         return m
-    return failed_metrics("nan", f"non-finite objectives or constraint (status was '{m.status}')", m.clamped_targets)
+    return failed_metrics("nan", f"non-finite objectives or constraint (status was '{m.status}')", m.clamped_targets,
+                          m.ik_error_m)
 
 
 def constraint_values(m: Metrics, cfg: OptimizeConfig) -> list[float]:

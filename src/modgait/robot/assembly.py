@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import math
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
 
 from modgait.core.errors import UserError
 from modgait.robot.catalogue import (
+    DEFAULT_ORIENTATION,
+    JOINT_TYPES,
     BodyModule,
     Catalogue,
     FootModule,
@@ -17,10 +20,11 @@ from modgait.robot.catalogue import (
     default_catalogue,
     load_catalogue,
 )
-from modgait.robot.config import RobotConfig, load_robot_config
-from modgait.robot.multibody import Body, Geom, Joint, JointRole, LegKinematics, MultiBody, Vec3
+from modgait.robot.config import RobotConfig, load_robot_config, split_chain_item
+from modgait.robot.multibody import AXES, Body, Geom, Joint, JointRole, LegKinematics, MultiBody, Vec3
 
 _AXES = {"x": np.array([1.0, 0, 0]), "y": np.array([0, 1.0, 0]), "z": np.array([0, 0, 1.0])}
+_AXIS_NAME = {"yaw": "z", "pitch": "y", "roll": "x"}  # the motor cylinder's axis for each orientation
 
 
 def _solid_inertia(kind: str, mass: float, size: tuple[float, ...], axis: str) -> np.ndarray:
@@ -64,27 +68,50 @@ class _BodyBuilder:
 
 
 AnyModule = BodyModule | JointModule | LinkModule | FootModule
+MAX_JOINTS_PER_LEG = 6
 
 
-def _check_chain(cfg: RobotConfig, cat: Catalogue, leg_index: int) -> list[AnyModule]:
+def _check_chain(cfg: RobotConfig, cat: Catalogue, leg_index: int) -> list[tuple[AnyModule, str | None]]:
+    """The leg's modules with each joint's orientation; UserError naming the leg for a chain that is not a leg.
+
+    A leg is joint modules (1..6) with at least one link after each, then exactly one foot, at the end.
+    """
     leg = cfg.legs[leg_index]
     field = f"legs[{leg_index}].chain"
-    mods = [cat.get(name, field) for name in leg.chain]
+    items = [split_chain_item(item) for item in leg.chain]
+    mods = [cat.get(name, field) for name, _ in items]
     kinds = [m.type for m in mods]
-    joints = [k for k in kinds if k in ("twister", "pivot")]
-    ok = (
-        joints == ["twister", "pivot", "pivot"]
-        and kinds[0] == "twister"
-        and kinds[-1] == "foot"
-        and kinds.count("foot") == 1
-        and "body" not in kinds
-    )
-    if not ok:
-        raise UserError(
-            f"{field}: got {' -> '.join(kinds)}; modgait's analytic IK needs "
-            "twister, link..., pivot, link..., pivot, link..., foot"
-        )
-    return mods
+    got = " -> ".join(kinds)
+    where = f"{field} (leg {leg_index + 1}, {leg.name})"
+    shape = "joint, link..., [joint, link..., ...] foot"
+    for (name, orientation), mod in zip(items, mods, strict=True):
+        if orientation is not None and not isinstance(mod, JointModule):
+            raise UserError(f"{where}: '{name}@{orientation}' mounts a {mod.type} in an orientation; only joint "
+                            f"modules ({', '.join(JOINT_TYPES)}) have one")
+    if "body" in kinds:
+        raise UserError(f"{where}: got {got}; a body module cannot be part of a leg ({shape})")
+    if "foot" not in kinds:
+        raise UserError(f"{where}: got {got}; the leg has no foot: end it with a foot module ({shape})")
+    if kinds.index("foot") != len(kinds) - 1:
+        raise UserError(f"{where}: got {got}; the foot must be the last module, once ({shape})")
+    n_joints = sum(k in JOINT_TYPES for k in kinds)
+    if not 1 <= n_joints <= MAX_JOINTS_PER_LEG:
+        raise UserError(f"{where}: got {got}; a leg has 1 to {MAX_JOINTS_PER_LEG} joint modules, not {n_joints}")
+    if kinds[0] not in JOINT_TYPES:
+        raise UserError(f"{where}: got {got}; the chain starts at the body with a joint module ({shape})")
+    for k in range(len(kinds) - 1):
+        if kinds[k] in JOINT_TYPES and kinds[k + 1] not in ("link",):
+            raise UserError(f"{where}: got {got}; every joint needs a link module after it, before the next joint "
+                            f"or the foot ({shape})")
+    return [(m, (o or DEFAULT_ORIENTATION[m.type]) if isinstance(m, JointModule) else None)
+            for m, (_, o) in zip(mods, items, strict=True)]
+
+
+def _role(orientation: str, pitches_before: int) -> JointRole:
+    """yaw | roll, or hip for a leg's first pitch joint and knee for the later ones."""
+    if orientation == "pitch":
+        return "hip" if pitches_before == 0 else "knee"
+    return "yaw" if orientation == "yaw" else "roll"
 
 
 def assemble(cfg: RobotConfig, catalogue: Catalogue | None = None) -> MultiBody:
@@ -103,30 +130,33 @@ def assemble(cfg: RobotConfig, catalogue: Catalogue | None = None) -> MultiBody:
     joints: list[Joint] = []
     joint_body: list[int] = []
     legs: list[LegKinematics] = []
-    roles: tuple[JointRole, ...] = ("yaw", "hip", "knee")
     for li, leg in enumerate(cfg.legs):
         mods = _check_chain(cfg, cat, li)
         n = li + 1
         cursor = 0.0  # distance along the leg's x axis from the current body's origin
         current = -1
-        seg = [0.0, 0.0, 0.0]  # coxa, femur, tibia lengths
+        seg: list[float] = []  # per joint: link length to the next joint (the last: to the foot)
+        axes: list[Vec3] = []
         jids: list[int] = []
+        roles: Counter[str] = Counter()
         foot_r, foot_mu = 0.0, 1.0
-        for k, mod in enumerate(mods):
+        for k, (mod, orientation) in enumerate(mods):
             if isinstance(mod, JointModule):
-                role = roles[len(jids)]
-                jname = f"leg{n}_{role}"
-                axis: Vec3 = (0.0, 0.0, 1.0) if mod.type == "twister" else (0.0, -1.0, 0.0)
+                assert orientation is not None
+                role = _role(orientation, sum(a == AXES["pitch"] for a in axes))
+                roles[role] += 1  # leg1_knee, then leg1_knee2, ... for a leg with several
+                jname = f"leg{n}_{role}" + (str(roles[role]) if roles[role] > 1 else "")
+                axis = AXES[orientation]
                 lo, hi = (math.radians(a) for a in mod.range_deg)
                 joint = Joint(jname, n, role, axis, (lo, hi), mod.kp_nm_per_rad, mod.kd_nms_per_rad,
                               mod.peak_torque_nm, mod.velocity_limit_rad_s, mod.armature_kgm2,
                               mod.acceleration_limit_rad_s2)
-                bb = _BodyBuilder(f"leg{n}_{role}")
+                bb = _BodyBuilder(jname)
                 if current == -1:
                     parent, pos, yaw = 0, leg.mount_xyz_m, math.radians(leg.mount_yaw_deg)
                 else:
                     parent, pos, yaw = current, (cursor, 0.0, 0.0), 0.0
-                motor_axis = "z" if mod.type == "twister" else "y"
+                motor_axis = _AXIS_NAME[orientation]
                 bb.add(Geom(f"{jname}_motor", "cylinder", (mod.radius_m, mod.length_m / 2), (0.0, 0.0, 0.0),
                             axis=tuple(_AXES[motor_axis]), rgba=(0.85, 0.45, 0.1, 1)),
                        mod.mass_kg, motor_axis, mod.inertia_kgm2)
@@ -135,6 +165,8 @@ def assemble(cfg: RobotConfig, catalogue: Catalogue | None = None) -> MultiBody:
                 joints.append(joint)
                 joint_body.append(current)
                 jids.append(len(joints) - 1)
+                axes.append(axis)
+                seg.append(0.0)
                 cursor = 0.0
             elif isinstance(mod, LinkModule):
                 bb = builders[current][0]
@@ -142,7 +174,7 @@ def assemble(cfg: RobotConfig, catalogue: Catalogue | None = None) -> MultiBody:
                 bb.add(Geom(f"leg{n}_link{k}", "capsule", (mod.radius_m, mod.length_m / 2), (mid, 0.0, 0.0),
                             axis=(1.0, 0.0, 0.0)), mod.mass_kg, "x", mod.inertia_kgm2)
                 cursor += mod.length_m
-                seg[len(jids) - 1] += mod.length_m
+                seg[-1] += mod.length_m
             elif isinstance(mod, FootModule):
                 bb = builders[current][0]
                 bb.add(Geom(f"leg{n}_foot", "sphere", (mod.radius_m,), (cursor, 0.0, 0.0), is_foot=True,
@@ -153,10 +185,8 @@ def assemble(cfg: RobotConfig, catalogue: Catalogue | None = None) -> MultiBody:
         z = -cfg.stance.height_m + foot_r
         stand = (leg.mount_xyz_m[0] + reach * math.cos(yaw), leg.mount_xyz_m[1] + reach * math.sin(yaw),
                  leg.mount_xyz_m[2] + z)
-        if min(seg) <= 0:
-            raise UserError(f"legs[{li}].chain: every segment between joints needs a link module")
-        legs.append(LegKinematics(n, leg.name, leg.mount_xyz_m, yaw, seg[0], seg[1], seg[2], foot_r,
-                                  (jids[0], jids[1], jids[2]), current, foot_mu, stand))
+        legs.append(LegKinematics(n, leg.name, leg.mount_xyz_m, yaw, tuple(seg), tuple(axes), foot_r, tuple(jids),
+                                  current, foot_mu, stand))
     bodies = []
     for bb, parent, pos, yaw, jnt in builders:
         m, com, inertia = bb.mass_properties()

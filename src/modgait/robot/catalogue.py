@@ -1,4 +1,4 @@
-"""Module catalogue: typed module definitions (body, twister, pivot, link, foot) loaded from TOML data."""
+"""Module catalogue: typed module definitions (body, twister, pivot, roller, link, foot) loaded from TOML data."""
 
 from __future__ import annotations
 
@@ -37,9 +37,10 @@ class BodyModule(_Strict):
 
 
 class JointModule(_Strict):
-    """A rotary joint module (twister: yaw about the leg's vertical axis; pivot: pitch, lifts the leg)."""
+    """A rotary joint module: twister (yaw about the leg's vertical axis), pivot (pitch: lifts the leg) or roller
+    (roll about the leg's own axis); a chain may mount any of them in another orientation (`module@roll`)."""
 
-    type: Literal["twister", "pivot"]
+    type: Literal["twister", "pivot", "roller"]
     mass_kg: Mass
     radius_m: Extent
     length_m: Extent
@@ -79,6 +80,9 @@ class FootModule(_Strict):
     friction: float = Field(default=1.0, gt=0, le=10)
     inertia_kgm2: tuple[Inertia, Inertia, Inertia] | None = None
 
+
+JOINT_TYPES = ("twister", "pivot", "roller")
+DEFAULT_ORIENTATION = {"twister": "yaw", "pivot": "pitch", "roller": "roll"}  # a joint type's natural mounting
 
 Module = Annotated[BodyModule | JointModule | LinkModule | FootModule, Field(discriminator="type")]
 

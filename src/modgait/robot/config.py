@@ -1,13 +1,18 @@
-"""Robot config (TOML): a body module and legs, each a mount pose on the body plus a chain of modules."""
+"""Robot config (TOML): a body module and legs, each a mount pose on the body plus a chain of modules.
+
+Leg templates (`[leg_templates.NAME] chain = [...]`, used as `template = "NAME"`) and mirrored pairs (`mirror =
+true`: the leg and its twin across the body's x-z plane) are expanded on parsing: `RobotConfig.legs` holds every
+leg, numbered in order (docs/robot.md).
+"""
 
 from __future__ import annotations
 
 import tomllib
 from importlib import resources
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
-from pydantic import BaseModel, Field, ValidationError, model_validator
+from pydantic import BaseModel, Field, ValidationError, field_validator, model_validator
 
 from modgait.core.errors import UserError
 from modgait.core.validation import STRICT, format_validation_error, read_toml
@@ -15,6 +20,36 @@ from modgait.robot.catalogue import MAX_EXTENT_M, MAX_MASS_KG
 
 PRESETS = ("quadruped", "hexapod")
 Coordinate = Annotated[float, Field(ge=-MAX_EXTENT_M, le=MAX_EXTENT_M)]
+# How a joint module may be mounted in a chain ("module@roll"): the axis it turns about, in the leg's frame.
+ORIENTATIONS = ("yaw", "pitch", "roll")
+
+
+def split_chain_item(item: str) -> tuple[str, str | None]:
+    """'cybergear_pivot@roll' -> ('cybergear_pivot', 'roll'); 'link_60' -> ('link_60', None)."""
+    name, at, orientation = item.partition("@")
+    return name, orientation if at else None
+
+
+def _check_chain(chain: tuple[str, ...]) -> tuple[str, ...]:
+    for item in chain:
+        name, orientation = split_chain_item(item)
+        if not name or ("@" in item and orientation not in ORIENTATIONS):
+            raise ValueError(f"'{item}' is not MODULE or MODULE@ORIENTATION with an orientation of "
+                             f"{', '.join(ORIENTATIONS)}")
+    return chain
+
+
+class LegTemplate(BaseModel):
+    """A chain of modules that several legs share (`[leg_templates.NAME]`)."""
+
+    model_config = STRICT
+
+    chain: tuple[str, ...] = Field(min_length=2)
+
+    @field_validator("chain")
+    @classmethod
+    def _items(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        return _check_chain(v)
 
 
 class LegConfig(BaseModel):
@@ -26,6 +61,46 @@ class LegConfig(BaseModel):
     mount_xyz_m: tuple[Coordinate, Coordinate, Coordinate]
     mount_yaw_deg: float = Field(ge=-180, le=180, description="direction the leg points, from +x (forward)")
     chain: tuple[str, ...] = Field(min_length=2)
+
+    @field_validator("chain")
+    @classmethod
+    def _items(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        return _check_chain(v)
+
+
+def _expand_leg(i: int, leg: Any, templates: Any) -> list[Any]:
+    """One `[[legs]]` entry as written -> the legs it stands for (its template's chain; itself and its twin)."""
+    if not isinstance(leg, dict):
+        return [leg]  # the field validation names what is wrong with it
+    leg = dict(leg)
+    field = f"legs[{i}]"
+    if "template" in leg:
+        name = leg.pop("template")
+        if "chain" in leg:
+            raise ValueError(f"{field}: give either chain or template, not both")
+        known = templates if isinstance(templates, dict) else {}
+        if not isinstance(name, str) or name not in known:
+            listed = ", ".join(sorted(known)) or "none defined"
+            raise ValueError(f"{field}.template: unknown leg template {name!r}; [leg_templates] has {listed}")
+        template = known[name]
+        if isinstance(template, dict) and "chain" in template:
+            leg["chain"] = template["chain"]
+    mirror = leg.pop("mirror", False)
+    if not isinstance(mirror, bool):
+        raise ValueError(f"{field}.mirror: must be true or false (got {mirror!r})")
+    if not mirror:
+        return [leg]
+    xyz, yaw, name = leg.get("mount_xyz_m"), leg.get("mount_yaw_deg"), leg.get("name")
+    numbers = isinstance(xyz, list | tuple) and len(xyz) == 3 and all(
+        isinstance(v, int | float) and not isinstance(v, bool) for v in xyz) and isinstance(yaw, int | float)
+    if not numbers or not isinstance(name, str):
+        return [leg]  # the field validation names the bad mount or name
+    if xyz[1] == 0:
+        raise ValueError(f"{field}.mirror: the leg mounts on the centre line (mount_xyz_m y = 0); its twin would "
+                         "be the same leg: mount it off the centre line or drop mirror")
+    twin = {**leg, "mount_xyz_m": [xyz[0], -xyz[1], xyz[2]], "mount_yaw_deg": -yaw}
+    left, right = (leg, twin) if xyz[1] > 0 else (twin, leg)
+    return [{**left, "name": f"{name}_left"}, {**right, "name": f"{name}_right"}]
 
 
 class StanceConfig(BaseModel):
@@ -48,8 +123,18 @@ class RobotConfig(BaseModel):
     body: str = Field(description="catalogue module name of type 'body'")
     payload_kg: float = Field(default=0.0, ge=0, le=MAX_MASS_KG)
     stance: StanceConfig
+    leg_templates: dict[str, LegTemplate] = Field(default_factory=dict, description="chains shared by legs")
     legs: tuple[LegConfig, ...] = Field(min_length=3)
     catalogue: str | None = Field(default=None, description="optional extra catalogue TOML, relative to file")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _expand_legs(cls, data: Any) -> Any:
+        """Templates and mirrored pairs -> one entry per leg (left before right), before the fields are checked."""
+        if not isinstance(data, dict) or not isinstance(data.get("legs"), list | tuple):
+            return data
+        legs = [out for i, leg in enumerate(data["legs"]) for out in _expand_leg(i, leg, data.get("leg_templates"))]
+        return {**data, "legs": legs}
 
     @model_validator(mode="after")
     def _unique_leg_names(self) -> RobotConfig:

@@ -10,7 +10,11 @@ from numpy.typing import NDArray
 
 Vec3 = tuple[float, float, float]
 GeomKind = Literal["box", "capsule", "sphere", "cylinder"]
-JointRole = Literal["yaw", "hip", "knee"]
+JointRole = Literal["yaw", "hip", "knee", "roll"]  # hip: a leg's first pitch joint, knee: any later one
+# Joint axes in the leg's frame (x along the leg at zero angles, z up) for the three orientations a joint module
+# can be mounted in; positive pitch lifts the leg.
+AXES: dict[str, Vec3] = {"yaw": (0.0, 0.0, 1.0), "pitch": (0.0, -1.0, 0.0), "roll": (1.0, 0.0, 0.0)}
+ANALYTIC_AXES = (AXES["yaw"], AXES["pitch"], AXES["pitch"])  # the yaw-pitch-pitch legs the analytic IK solves
 
 
 @dataclass(frozen=True)
@@ -63,20 +67,44 @@ class Body:
 
 @dataclass(frozen=True)
 class LegKinematics:
-    """What the analytic IK needs for a twister-pivot-pivot leg, in the leg frame (x out, z up)."""
+    """A leg's serial chain in the leg frame (origin at its first joint, x out along the leg, z up), for the IK.
+
+    At zero joint angles the chain lies along x: joint k + 1 sits segments_m[k] beyond joint k, the foot centre
+    segments_m[-1] beyond the last joint; each joint turns its body about axes[k] (its body frame = the leg frame
+    turned by the joints before it).
+    """
 
     leg: int
     name: str
-    mount_pos: Vec3  # yaw axis position in the base frame
+    mount_pos: Vec3  # first joint's position in the base frame
     mount_yaw_rad: float
-    coxa_m: float  # yaw axis to hip pitch axis, along the leg
-    femur_m: float  # hip pitch axis to knee pitch axis
-    tibia_m: float  # knee axis to foot centre
+    segments_m: tuple[float, ...]  # one per joint: to the next joint, the last one to the foot centre
+    axes: tuple[Vec3, ...]  # one per joint, in its body frame
     foot_radius_m: float
-    joint_ids: tuple[int, int, int]  # yaw, hip, knee indices into MultiBody.joints
+    joint_ids: tuple[int, ...]  # indices into MultiBody.joints, body outwards
     foot_body: int
     foot_friction: float
     stand_foot_base: Vec3  # nominal standing foot centre in the base frame
+
+    @property
+    def analytic(self) -> bool:
+        """A yaw-pitch-pitch leg: solved in closed form (gait/ik.py), every other chain numerically."""
+        return self.axes == ANALYTIC_AXES
+
+    @property
+    def coxa_m(self) -> float:
+        """Yaw axis to hip pitch axis, along the leg (analytic legs)."""
+        return self.segments_m[0]
+
+    @property
+    def femur_m(self) -> float:
+        """Hip pitch axis to knee pitch axis (analytic legs)."""
+        return self.segments_m[1]
+
+    @property
+    def tibia_m(self) -> float:
+        """Knee axis to foot centre (analytic legs)."""
+        return self.segments_m[2]
 
 
 @dataclass(frozen=True)
