@@ -10,7 +10,7 @@ import pytest
 from scipy.stats import spearmanr
 
 from modgait.core.errors import UserError
-from modgait.problem.config import build_problem
+from modgait.problem.config import ProblemConfig, build_problem, stored_problem
 from modgait.problem.evaluator import Evaluator
 from modgait.robot.assembly import build_robot
 from modgait.sim.mjcf import CONTACT_MODELS, to_mjcf
@@ -133,3 +133,12 @@ def test_fast_model_scores_random_gaits_like_the_reference(robot: str, gait: str
     assert np.abs(col(a, "stability") - col(b, "stability")).mean() <= 0.02
     assert np.abs(col(b, "load") / col(a, "load") - 1).mean() <= 0.02
     assert np.mean(col(a, "fell") == col(b, "fell")) >= 0.95
+
+
+def test_results_stored_before_the_setting_keep_the_reference_model() -> None:
+    assert ProblemConfig().sim.contact == "fast"
+    old = ProblemConfig().model_dump(mode="json")
+    del old["sim"]["contact"]  # a run store or trajectory file written before sim.contact existed
+    assert ProblemConfig.model_validate(stored_problem(old)).sim.contact == "reference"
+    new = ProblemConfig().model_dump(mode="json")
+    assert ProblemConfig.model_validate(stored_problem(new)).sim.contact == "fast"

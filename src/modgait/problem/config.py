@@ -64,6 +64,19 @@ class ProblemConfig(BaseModel):
         return resolve_robot_spec(v)
 
 
+# Simulation settings added after results were first stored, with the value a result stored without them was
+# simulated with: a run store or trajectory file from before sim.contact used the reference contact model.
+STORED_SIM_DEFAULTS: dict[str, Any] = {"contact": "reference"}
+
+
+def stored_problem(data: Any) -> Any:
+    """A problem dict read back from a run store or a trajectory file, with the settings it predates set to what
+    it was simulated with (STORED_SIM_DEFAULTS), so that it still means the simulation that made its results."""
+    if isinstance(data, dict) and isinstance(data.get("sim"), dict):
+        return {**data, "sim": {**STORED_SIM_DEFAULTS, **data["sim"]}}
+    return data
+
+
 def parse_problem(data: dict[str, Any], source: str) -> ProblemConfig:
     """Validate a problem config dict (e.g. a TOML file's [problem] table or top level)."""
     try:

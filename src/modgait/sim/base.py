@@ -33,7 +33,7 @@ class SimSettings(BaseModel):
     cycles: float = Field(default=2.0, gt=0, le=20, description="gait cycles to simulate")
     max_walk_s: float = Field(default=20.0, gt=0, le=MAX_WALK_S, description="cap on the walking window")
     chunk: int = Field(default=16, ge=1, le=1024, description="MuJoCo: gaits in flight at once (memory bound)")
-    contact: ContactName = Field(default="reference", description="MuJoCo contact model: fast | reference "
+    contact: ContactName = Field(default="fast", description="MuJoCo contact model: fast | reference "
                                  "(the settings before issue 15, kept for comparison); PyBullet has one")
 
     @property

@@ -49,7 +49,7 @@ class ContactModel:
 
 CONTACT_MODELS: dict[str, ContactModel] = {
     "reference": ContactModel(),  # the model as generated before issue 15
-    "fast": ContactModel(pairs=True, islands=False),
+    "fast": ContactModel(pairs=True, islands=False, jacobian="sparse"),
 }
 
 

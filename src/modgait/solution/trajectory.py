@@ -31,7 +31,7 @@ from modgait.core.validation import format_validation_error
 from modgait.gait.generator import timing
 from modgait.gait.params import decode, variable_names
 from modgait.gait.timeline import Timeline, targets_at
-from modgait.problem.config import ProblemConfig
+from modgait.problem.config import ProblemConfig, stored_problem
 from modgait.problem.evaluator import Evaluator, cached_evaluator
 from modgait.robot.assembly import build_robot
 from modgait.robot.identity import check_robot_identity, resolve_robot_spec, robot_identity
@@ -145,7 +145,7 @@ def problem_of(traj: Trajectory) -> ProblemConfig:
         raise UserError("replay: the trajectory has no extra.problem (not exported by modgait "
                         "export-trajectory); re-export it")
     try:
-        return ProblemConfig.model_validate(prob)
+        return ProblemConfig.model_validate(stored_problem(prob))
     except ValidationError as exc:
         raise UserError(format_validation_error(exc, "trajectory extra.problem")) from None
 

@@ -20,7 +20,7 @@ from modgait.core.errors import UserError
 from modgait.core.jsonsafe import dumps, json_safe
 from modgait.core.validation import format_validation_error
 from modgait.gait.params import variable_names
-from modgait.problem.config import ProblemConfig
+from modgait.problem.config import ProblemConfig, stored_problem
 from modgait.problem.optimize_config import OptimizeConfig
 from modgait.robot.identity import check_robot_identity, legacy_toml_hash_matches
 from modgait.store.lock import RunLock
@@ -138,8 +138,13 @@ class RunStore:
             raise self._damaged(f"the run table's '{key}' is not valid JSON") from None
 
     def _model(self, model: type[M], key: str) -> M:
+        data = self._get(key)
+        if key == "problem":
+            data = stored_problem(data)
+        elif key == "optimize" and isinstance(data, dict):
+            data = {**data, "problem": stored_problem(data.get("problem"))}
         try:
-            return model.model_validate(self._get(key))
+            return model.model_validate(data)
         except ValidationError as exc:
             raise self._damaged(format_validation_error(exc, f"the stored {key}")) from None
 
