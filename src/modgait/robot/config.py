@@ -7,6 +7,7 @@ leg, numbered in order (docs/robot.md).
 
 from __future__ import annotations
 
+import json
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -163,3 +164,29 @@ def load_robot_config(spec: str) -> tuple[RobotConfig, Path | None]:
     if not path.suffix == ".toml" and not path.exists():
         raise UserError(f"--robot: unknown preset '{spec}'; use one of {', '.join(PRESETS)} or a .toml file")
     return parse_robot(read_toml(path), str(path)), path
+
+
+def _toml_value(v: object) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int | float):
+        return repr(float(v)) if isinstance(v, float) else str(v)
+    if isinstance(v, str):
+        return json.dumps(v)  # a JSON string is a TOML basic string
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"no TOML form for {v!r}")
+
+
+def robot_toml(cfg: RobotConfig, header: str = "") -> str:
+    """A robot TOML that parses back into `cfg` (every leg written out, templates and mirrors expanded)."""
+    lines = [f"# {line}" for line in header.splitlines()]
+    for key in ("name", "body", "catalogue", "payload_kg"):
+        value = getattr(cfg, key)
+        if value is not None:
+            lines.append(f"{key} = {_toml_value(value)}")
+    lines += ["", "[stance]", f"foot_reach_m = {cfg.stance.foot_reach_m!r}", f"height_m = {cfg.stance.height_m!r}"]
+    for leg in cfg.legs:
+        lines += ["", "[[legs]]"] + [f"{k} = {_toml_value(getattr(leg, k))}"
+                                     for k in ("name", "mount_xyz_m", "mount_yaw_deg", "chain")]
+    return "\n".join(lines) + "\n"
