@@ -12,6 +12,7 @@ from modgait.core.errors import UserError
 from modgait.core.validation import STRICT, format_validation_error, read_toml
 from modgait.gait.params import GaitBounds
 from modgait.objectives.metrics import ObjectiveSettings
+from modgait.problem.robustness import RobustnessConfig, parse_distribution
 from modgait.robot.identity import resolve_robot_spec
 from modgait.sim.base import SimSettings
 from modgait.terrain.terrain import TerrainConfig
@@ -56,6 +57,7 @@ class ProblemConfig(BaseModel):
     terrain: TerrainConfig = TerrainConfig()
     sim: SimSettings = SimSettings()
     objectives: ObjectiveSettings = ObjectiveSettings()
+    robustness: RobustnessConfig = RobustnessConfig()  # the world distribution; used only when asked for
 
     @field_validator("robot")
     @classmethod
@@ -108,6 +110,19 @@ def read_config(path: Path | None) -> ConfigFile | None:
     data = raw.get("problem", raw) if isinstance(raw.get("problem"), dict) else raw
     problem = {k: v for k, v in data.items() if k not in ("optimize",)}
     return ConfigFile(problem, raw.get("optimize", {}), str(path), path.parent)
+
+
+def read_distribution(path: Path) -> RobustnessConfig:
+    """The [robustness] table of a config file (alone: another world distribution for a stored run)."""
+    cf = read_config(path)
+    assert cf is not None
+    other = sorted(k for k in cf.problem if k != "robustness")
+    if "robustness" not in cf.problem:
+        raise UserError(f"--config: {path} has no [robustness] table (the world distribution)")
+    if other:
+        raise UserError(f"--config: {path} may hold only a [robustness] table here (the run fixes the problem); "
+                        f"remove '{other[0]}'")
+    return parse_distribution(cf.problem["robustness"], str(path))
 
 
 def load_problem(path: Path) -> ProblemConfig:

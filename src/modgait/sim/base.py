@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib
 from abc import ABC, abstractmethod
+from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from typing import Any, Literal
 
@@ -15,6 +16,7 @@ from modgait.core.errors import UserError
 from modgait.core.validation import STRICT
 from modgait.robot.multibody import MultiBody
 from modgait.sim.trace import Trace
+from modgait.sim.world import Heightfield, World, world_gravity, world_heightfield, world_robot, world_terrain
 from modgait.terrain.terrain import TerrainConfig
 
 MAX_WALK_S = 120.0  # the longest walking window one evaluation may simulate
@@ -43,6 +45,7 @@ class SimSettings(BaseModel):
 
 
 Consumer = Callable[[int, Trace], Any]  # called with (batch index, trace) as soon as a trace is read out
+WORLD_MODELS_KEPT = 32  # compiled world models a backend keeps (a generation's worlds, with room)
 
 
 class Backend(ABC):
@@ -51,20 +54,70 @@ class Backend(ABC):
     name: str = ""
 
     def __init__(self, robot: MultiBody, terrain: TerrainConfig, settings: SimSettings,
-                 q_stand: NDArray[np.float64]) -> None:
-        self.robot = robot
-        self.terrain = terrain
+                 q_stand: NDArray[np.float64], world: World | None = None) -> None:
+        self.world = world  # None: the nominal model; else this backend simulates that sampled world
+        self.nominal_robot, self.nominal_terrain = robot, terrain
+        self.robot = robot if world is None else world_robot(robot, world)
+        self.terrain = terrain if world is None else world_terrain(terrain, world)
         self.settings = settings
         self.q_stand = np.asarray(q_stand, dtype=float)  # initial joint positions and the first target
+        self.gravity = world_gravity(terrain, world)
+        self.heightfield: Heightfield | None = world_heightfield(world, settings.settle_s + settings.ramp_s
+                                                                 + settings.max_walk_s)
+        self._variants: OrderedDict[World, Backend] = OrderedDict()
 
     @abstractmethod
     def simulate(self, targets: Sequence[NDArray[np.float64]], walk_start: Sequence[int],
-                 n_workers: int = 1, consume: Consumer | None = None) -> list[Any]:
+                 n_workers: int = 1, consume: Consumer | None = None,
+                 worlds: Sequence[World | None] | None = None) -> list[Any]:
         """Simulate each joint-target array (n_steps_i, n_joints); failures come back as Trace.status.
 
         Returns the Traces, or, with `consume`, consume(i, trace) for each (the trace may be a view into
-        engine buffers that is only valid during the call: copy what you keep).
+        engine buffers that is only valid during the call: copy what you keep). `worlds[i]` (None: nominal) is
+        the sampled world gait i is simulated in; its targets are the commands the servos receive there
+        (sim.world.world_commands).
         """
+
+    def for_world(self, world: World | None) -> Backend:
+        """This backend's engine on the model of `world` (built once, the last WORLD_MODELS_KEPT kept)."""
+        if world is None or world == self.world:
+            return self
+        if world in self._variants:
+            self._variants.move_to_end(world)
+            return self._variants[world]
+        variant = type(self)(self.nominal_robot, self.nominal_terrain, self.settings, self.q_stand, world)
+        self._variants[world] = variant
+        while len(self._variants) > WORLD_MODELS_KEPT:
+            self._variants.popitem(last=False)[1].close()
+        return variant
+
+    def simulate_by_world(self, targets: Sequence[NDArray[np.float64]], walk_start: Sequence[int],
+                          n_workers: int, consume: Consumer | None, worlds: Sequence[World | None]) -> list[Any]:
+        """A mixed batch as one batch per world on that world's backend (for engines without mixed batches)."""
+        out: list[Any] = [None] * len(targets)
+        groups: dict[World | None, list[int]] = {}
+        for i, w in enumerate(worlds):
+            groups.setdefault(w, []).append(i)
+        for w, idx in groups.items():
+            backend = self.for_world(w)
+
+            def deliver(k: int, tr: Trace, idx: list[int] = idx) -> Any:
+                return tr if consume is None else consume(idx[k], tr)
+
+            done = backend.simulate([targets[i] for i in idx], [walk_start[i] for i in idx], n_workers, deliver)
+            for i, d in zip(idx, done, strict=True):
+                out[i] = d
+        return out
+
+    def start_lift_m(self) -> float:
+        """How much higher than on the plane the robot starts: the rough ground's highest point under its feet."""
+        if self.heightfield is None:
+            return 0.0
+        feet = np.array([leg.stand_foot_base[:2] for leg in self.robot.legs], dtype=float)
+        return max(0.0, self.heightfield.max_near(feet, max(leg.foot_radius_m for leg in self.robot.legs)))
+
+    def close(self) -> None:  # noqa: B027 - optional hook, nothing to release by default
+        """Release what the engine holds (worker pools)."""
 
     @abstractmethod
     def export_model(self) -> str:

@@ -7,8 +7,10 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from modgait.robot.multibody import Geom, MultiBody
+from modgait.sim.world import Heightfield
 from modgait.terrain.terrain import TerrainConfig, step_edge_x
 
 
@@ -178,3 +180,42 @@ def _contact_pairs(root: ET.Element, robot: MultiBody, world: ET.Element, fricti
             for g in b.geoms:
                 ET.SubElement(contact, "pair", geom1=t, geom2=g.name, condim="3",
                               friction=f"{mu} {mu} {spin} {roll} {roll}")
+
+
+HFIELD_BASE_M = 0.05  # thickness of the rough ground's solid below its lowest point
+
+
+def with_world_ground(xml: str, gravity: NDArray[np.float64], field: Heightfield | None) -> str:
+    """The MJCF `xml` with another gravity and, given a height field, rough ground in place of the plane.
+
+    The ground geom keeps its name and contact attributes (priority, friction, condim, explicit pairs); its heights
+    are not in the XML: the backend writes them into MjModel.hfield_data (`hfield_data`) after compiling.
+    """
+    root = ET.fromstring(xml)
+    option = root.find("option")
+    assert option is not None
+    option.set("gravity", _f(gravity))
+    if field is not None:
+        ground = root.find("./worldbody/body[@name='terrain']/geom[@name='ground']")
+        asset = root.find("asset")
+        assert ground is not None and asset is not None
+        ny, nx = field.heights.shape
+        hx, hy = field.half_size_m
+        lo, hi = float(field.heights.min()), float(field.heights.max())
+        ET.SubElement(asset, "hfield", name="rough", nrow=str(ny), ncol=str(nx),
+                      size=_f((hx, hy, max(hi - lo, 1e-6), HFIELD_BASE_M)))
+        cx, cy = field.center_m
+        for key in ("size", "type"):
+            ground.attrib.pop(key, None)
+        ground.set("type", "hfield")
+        ground.set("hfield", "rough")
+        ground.set("pos", _f((cx, cy, lo)))
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode")
+
+
+def hfield_data(field: Heightfield) -> NDArray[np.float64]:
+    """MuJoCo's hfield_data of the field: heights scaled to [0, 1] over the elevation range, row y, column x."""
+    h = field.heights
+    lo, hi = float(h.min()), float(h.max())
+    return np.asarray(((h - lo) / max(hi - lo, 1e-6)).ravel(), dtype=float)

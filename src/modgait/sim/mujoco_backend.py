@@ -19,9 +19,10 @@ from numpy.typing import NDArray
 
 from modgait.robot.multibody import MultiBody
 from modgait.sim.base import Backend, Consumer, SimSettings
-from modgait.sim.mjcf import to_mjcf
+from modgait.sim.mjcf import hfield_data, to_mjcf, with_world_ground
 from modgait.sim.mujoco_log import route_mujoco_warnings
 from modgait.sim.trace import Trace, nan_trace
+from modgait.sim.world import World
 from modgait.terrain.terrain import TerrainConfig
 
 route_mujoco_warnings()  # before the first model is compiled (XML warnings)
@@ -37,6 +38,7 @@ class _Rollout:
     """One gait in flight: its controls per physics step, its output rows (pooled buffers), how far it got."""
 
     index: int
+    backend: MujocoBackend  # the model it runs on: the nominal backend or one of its worlds (Backend.for_world)
     controls: NDArray[np.float64]  # (n_physics_steps, nu)
     n_ctrl: int  # control steps
     state: NDArray[np.float64]  # (n_physics_steps, nstate) state after each physics step
@@ -57,6 +59,22 @@ class _Engine:
 
     data: mujoco.MjData
     rollout: rollout.Rollout
+    others: dict[tuple[int, ...], mujoco.MjData] = field(default_factory=dict)  # for world models of other sizes
+
+    def data_for(self, model: mujoco.MjModel) -> mujoco.MjData:
+        """An MjData sized for `model` (the thread's own one when the model has the nominal sizes)."""
+        key = _layout(model)
+        if key == _layout(self.data.model):
+            return self.data
+        if key not in self.others:
+            self.others[key] = mujoco.MjData(model)
+        return self.others[key]
+
+
+def _layout(model: mujoco.MjModel) -> tuple[int, ...]:
+    """The sizes an MjData depends on (a world model differs from the nominal one in values, rarely in sizes)."""
+    return (model.nq, model.nv, model.nu, model.na, model.nbody, model.ngeom, model.nsite, model.nsensordata,
+            model.nhfield, model.nconmax, model.njmax, model.narena)
 
 
 class _Workspace:
@@ -87,11 +105,16 @@ class MujocoBackend(Backend):
     name = "mujoco"
 
     def __init__(self, robot: MultiBody, terrain: TerrainConfig, settings: SimSettings,
-                 q_stand: NDArray[np.float64]) -> None:
-        super().__init__(robot, terrain, settings, q_stand)
+                 q_stand: NDArray[np.float64], world: World | None = None) -> None:
+        super().__init__(robot, terrain, settings, q_stand, world)
+        robot, terrain = self.robot, self.terrain  # the world's (the nominal ones without a world)
         self.xml = to_mjcf(robot, terrain, settings.dt, settings.substeps, settings.contact)
+        if world is not None:
+            self.xml = with_world_ground(self.xml, self.gravity, self.heightfield)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         m = self.model
+        if self.heightfield is not None:
+            m.hfield_data[:] = hfield_data(self.heightfield)
         self._qadr = np.array([m.jnt_qposadr[m.joint(j.name).id] for j in robot.joints])
         self._vadr = np.array([m.jnt_dofadr[m.joint(j.name).id] for j in robot.joints])
         self._sadr = {m.sensor(i).name: (int(m.sensor_adr[i]), int(m.sensor_dim[i])) for i in range(m.nsensor)}
@@ -107,10 +130,16 @@ class MujocoBackend(Backend):
         self._segment_steps = max(1, int(round(_SEGMENT_S / settings.dt))) * settings.substeps
         self._workspace = _Workspace()
 
+    def for_world(self, world: World | None) -> MujocoBackend:
+        """This engine on the model of `world` (see Backend.for_world)."""
+        variant = super().for_world(world)
+        assert isinstance(variant, MujocoBackend)
+        return variant
+
     def _initial_state(self) -> NDArray[np.float64]:
         m = self.model
         d = mujoco.MjData(m)
-        d.qpos[2] = self.robot.stand_height_m + _DROP_M
+        d.qpos[2] = self.robot.stand_height_m + _DROP_M + self.start_lift_m()
         d.qpos[self._qadr] = self.q_stand
         d.ctrl[:] = self.q_stand
         mujoco.mj_forward(m, d)
@@ -137,7 +166,8 @@ class MujocoBackend(Backend):
         return out
 
     def simulate(self, targets: Sequence[NDArray[np.float64]], walk_start: Sequence[int],
-                 n_workers: int = 1, consume: Consumer | None = None) -> list[Any]:
+                 n_workers: int = 1, consume: Consumer | None = None,
+                 worlds: Sequence[World | None] | None = None) -> list[Any]:
         """Simulate a batch; lengths may differ (every gait is simulated for exactly its own length).
 
         Each gait is rolled out in segments of _SEGMENT_S on `n_workers` engine threads (the GIL released),
@@ -145,9 +175,11 @@ class MujocoBackend(Backend):
         to one uninterrupted rollout and independent of batch order and thread count. A gait that diverges stops
         at the end of its segment; a finished gait is read out on this thread at once while the engine threads
         go on with the others (at most `sim.chunk` gaits in flight, longest first). With `consume`, each Trace
-        is a view into reused buffers handed to consume(i, trace) and its result is returned instead.
+        is a view into reused buffers handed to consume(i, trace) and its result is returned instead. With
+        `worlds`, gait i runs on the model of worlds[i] in the same batch (one compiled model per world).
         """
         n_workers = max(1, n_workers)
+        models = [self.for_world(w) for w in worlds] if worlds is not None else [self] * len(targets)
         lengths = [int(t.shape[0]) for t in targets]
         order = deque(sorted(range(len(targets)), key=lambda i: -lengths[i]))
         out: list[Any] = [None] * len(targets)
@@ -164,7 +196,8 @@ class MujocoBackend(Backend):
             def start(i: int) -> _Rollout:
                 ctrl = self._member_controls(targets[i])
                 slot = free.pop()
-                return _Rollout(i, ctrl, lengths[i], bufs[slot][0][:ctrl.shape[0]], bufs[slot][1][:ctrl.shape[0]], slot)
+                return _Rollout(i, models[i], ctrl, lengths[i], bufs[slot][0][:ctrl.shape[0]],
+                                bufs[slot][1][:ctrl.shape[0]], slot)
 
             def finish(r: _Rollout) -> None:
                 i = r.index
@@ -232,13 +265,14 @@ class MujocoBackend(Backend):
         """Roll r out for one more segment on engine e, from its last state and warm start."""
         k0 = r.done
         k1 = min(r.controls.shape[0], k0 + self._segment_steps)
-        init = self._initial_2d if k0 == 0 else r.state[k0 - 1:k0]
-        e.rollout.rollout([self.model], [e.data], init, r.controls[None, k0:k1], initial_warmstart=r.warm,
+        init = r.backend._initial_2d if k0 == 0 else r.state[k0 - 1:k0]
+        data = e.data_for(r.backend.model)
+        e.rollout.rollout([r.backend.model], [data], init, r.controls[None, k0:k1], initial_warmstart=r.warm,
                           state=r.state[None, k0:k1], sensordata=r.sens[None, k0:k1], skip_checks=True,
                           nstep=k1 - k0)
-        r.warm = e.data.qacc_warmstart[None].copy()
+        r.warm = data.qacc_warmstart[None].copy()
         r.done = k1
-        warn = _take_warnings(e.data)
+        warn = _take_warnings(data)
         if warn:  # MuJoCo's rollout stops a rollout after a warning and repeats its last state: so do we
             for name, num in warn.items():
                 r.warnings[name] = r.warnings.get(name, 0) + num
@@ -275,14 +309,14 @@ class MujocoBackend(Backend):
     def _finish(self, r: _Rollout, target: NDArray[np.float64], walk_start: int, copy: bool) -> Trace:
         """The Trace of a gait that ran to its end, stopped or failed."""
         if r.error:
-            tr = _failed(self, target, walk_start, "error", f"mujoco: {r.error}")
+            tr = _failed(r.backend, target, walk_start, "error", f"mujoco: {r.error}")
         elif r.diverged:
-            tr = _failed(self, target, walk_start, "diverged", r.diverged)
+            tr = _failed(r.backend, target, walk_start, "diverged", r.diverged)
         else:
             if r.frozen and r.done < r.controls.shape[0]:  # the rest of the rollout holds its last state
                 r.state[r.done:] = r.state[r.done - 1]
                 r.sens[r.done:] = r.sens[r.done - 1]
-            tr = self._trace(r.state, r.sens, target, r.n_ctrl, walk_start, copy=copy)
+            tr = r.backend._trace(r.state, r.sens, target, r.n_ctrl, walk_start, copy=copy)
             if r.frozen and tr.status == "ok":  # not a simulation of the whole gait (a reset is caught above)
                 bad = sorted(r.warnings)
                 tr.status = "diverged" if any(w in _DIVERGENCE_WARNINGS for w in bad) else "error"

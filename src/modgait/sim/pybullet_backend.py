@@ -40,6 +40,7 @@ from modgait.sim.base import Backend, Consumer, SimSettings
 from modgait.sim.mjcf import foot_friction, front_foot_x
 from modgait.sim.trace import Trace, nan_trace
 from modgait.sim.urdf import foot_link_name, to_urdf
+from modgait.sim.world import Heightfield, World
 from modgait.terrain.terrain import TerrainConfig, step_edge_x
 
 F64 = NDArray[np.float64]
@@ -156,8 +157,10 @@ class PybulletSim:
     """One DIRECT PyBullet client with the robot's URDF on disk; simulates one target array at a time."""
 
     def __init__(self, robot: MultiBody, terrain: TerrainConfig, settings: SimSettings,
-                 q_stand: NDArray[np.float64]) -> None:
+                 q_stand: NDArray[np.float64], gravity: F64 | None = None, field: Heightfield | None = None,
+                 lift_m: float = 0.0) -> None:
         self.robot, self.terrain, self.settings = robot, terrain, settings
+        self.field, self.lift_m = field, lift_m  # a world's rough ground, and how much higher the robot starts
         self.pid = os.getpid()
         self.client = _connect()
         self._get_states = self.client.getJointStates  # bound once (BulletClient builds a partial per access)
@@ -169,7 +172,7 @@ class PybulletSim:
         self.kp, self.kd = robot.gains()
         self.limit = robot.torque_limits()
         self.q_stand = np.asarray(q_stand, dtype=float)
-        self.gravity = np.asarray(terrain.gravity(), dtype=float)
+        self.gravity = np.asarray(terrain.gravity() if gravity is None else gravity, dtype=float)
         self.mu = foot_friction(robot, terrain)
         self.axes = np.array([j.axis for j in robot.joints], dtype=float)
         self.rob = -1
@@ -200,8 +203,7 @@ class PybulletSim:
                                     jointFeedbackMode=pb.JOINT_FEEDBACK_IN_JOINT_FRAME,
                                     enableConeFriction=1)  # circular cone (PyBullet's default), as MuJoCo's elliptic
         c.setGravity(*self.gravity.tolist())
-        plane = c.createMultiBody(0, c.createCollisionShape(pb.GEOM_PLANE))
-        self.ground = [plane]
+        self.ground = [self._ground()]
         if self.terrain.kind == "step":
             x0 = step_edge_x(self.terrain, front_foot_x(rob))
             h = self.terrain.step_height_m
@@ -210,11 +212,25 @@ class PybulletSim:
         for g in self.ground:
             c.changeDynamics(g, -1, lateralFriction=self.mu, rollingFriction=0.0, spinningFriction=0.0,
                              restitution=0.0)
-        self.rob = c.loadURDF(self.urdf_path, [0.0, 0.0, rob.stand_height_m + _DROP_M], [0.0, 0.0, 0.0, 1.0],
+        self.rob = c.loadURDF(self.urdf_path, [0.0, 0.0, rob.stand_height_m + _DROP_M + self.lift_m],
+                              [0.0, 0.0, 0.0, 1.0],
                               useFixedBase=False, flags=pb.URDF_USE_INERTIA_FROM_FILE)
         for link in range(-1, c.getNumJoints(self.rob)):
             c.changeDynamics(self.rob, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
                              lateralFriction=1.0, rollingFriction=0.0, spinningFriction=0.0, restitution=0.0)
+
+    def _ground(self) -> int:
+        """The plane, or a world's rough ground (Bullet centres a height field on its middle height)."""
+        c, f = self.client, self.field
+        if f is None:
+            return int(c.createMultiBody(0, c.createCollisionShape(pb.GEOM_PLANE)))
+        ny, nx = f.heights.shape
+        shape = c.createCollisionShape(pb.GEOM_HEIGHTFIELD, meshScale=[f.spacing_m, f.spacing_m, 1.0],
+                                       heightfieldData=f.heights.ravel().tolist(), numHeightfieldRows=nx,
+                                       numHeightfieldColumns=ny)
+        cx, cy = f.center_m
+        mid = 0.5 * (float(f.heights.min()) + float(f.heights.max()))
+        return int(c.createMultiBody(0, shape, basePosition=[cx, cy, mid]))
 
     def _load(self, sensors: bool) -> None:
         """A fresh world with the robot in its initial state, velocity motors off, F/T sensors on or off."""
@@ -394,10 +410,10 @@ _SIM: PybulletSim | None = None
 
 
 def _init_worker(robot: MultiBody, terrain: TerrainConfig, settings: SimSettings,
-                 q_stand: NDArray[np.float64]) -> None:
+                 q_stand: NDArray[np.float64], gravity: F64, field: Heightfield | None, lift_m: float) -> None:
     """Process-pool initializer: this worker's own client and robot, created inside the worker."""
     global _SIM
-    _SIM = PybulletSim(robot, terrain, settings, q_stand)
+    _SIM = PybulletSim(robot, terrain, settings, q_stand, gravity, field, lift_m)
 
 
 def _work_run(i: int, target: F64, walk_start: int) -> tuple[int, Trace]:
@@ -436,9 +452,9 @@ class PybulletBackend(Backend):
     name = "pybullet"
 
     def __init__(self, robot: MultiBody, terrain: TerrainConfig, settings: SimSettings,
-                 q_stand: NDArray[np.float64]) -> None:
-        super().__init__(robot, terrain, settings, q_stand)
-        self.urdf = to_urdf(robot)
+                 q_stand: NDArray[np.float64], world: World | None = None) -> None:
+        super().__init__(robot, terrain, settings, q_stand, world)
+        self.urdf = to_urdf(self.robot)
         self._idle: list[PybulletSim] = []
         self._lock = threading.Lock()
         self._pool: ProcessPoolExecutor | None = None
@@ -474,7 +490,7 @@ class PybulletBackend(Backend):
             self._idle = [s for s in self._idle if s.pid == pid]
             sim = self._idle.pop() if self._idle else None
         if sim is None:
-            sim = PybulletSim(self.robot, self.terrain, self.settings, self.q_stand)
+            sim = PybulletSim(*self._sim_args())
         yield sim
         with self._lock:
             self._idle.append(sim)
@@ -485,10 +501,15 @@ class PybulletBackend(Backend):
         self.close()
         ctx = mp.get_context(_start_method())
         self._pool = ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx, initializer=_init_worker,
-                                         initargs=(self.robot, self.terrain, self.settings, self.q_stand))
+                                         initargs=self._sim_args())
         self._pool_size, self._pool_pid = n_workers, os.getpid()
         self._finalizer = weakref.finalize(self, _shutdown, self._pool, self._pool_pid)
         return self._pool
+
+    def _sim_args(self) -> tuple[Any, ...]:
+        """PybulletSim's arguments for this backend's (world's) model."""
+        return (self.robot, self.terrain, self.settings, self.q_stand, self.gravity, self.heightfield,
+                self.start_lift_m())
 
     def close(self) -> None:
         """Shut the worker pool down (it is otherwise reused by the next batch and closed at exit)."""
@@ -501,12 +522,21 @@ class PybulletBackend(Backend):
         return n_workers > 1 and n_items > 1 and not mp.current_process().daemon
 
     def simulate(self, targets: Sequence[NDArray[np.float64]], walk_start: Sequence[int],
-                 n_workers: int = 1, consume: Consumer | None = None) -> list[Any]:
+                 n_workers: int = 1, consume: Consumer | None = None,
+                 worlds: Sequence[World | None] | None = None) -> list[Any]:
         """Simulate a batch over n_workers processes (in this process for one worker or one target).
 
         With `consume`, consume(i, trace) runs here, in the parent, as each trace arrives, and its result is
-        stored at index i; without it the Traces are returned in batch order.
+        stored at index i; without it the Traces are returned in batch order. With `worlds`, the gaits of each
+        world run as one batch on that world's model (its worker pool is shut down afterwards).
         """
+        if worlds is not None and any(w is not None for w in worlds):
+            try:
+                return self.simulate_by_world(targets, walk_start, n_workers, consume, worlds)
+            finally:
+                for w in set(worlds):
+                    if w is not None:
+                        self.for_world(w).close()
         out: list[Any] = [None] * len(targets)
 
         def deliver(i: int, tr: Trace) -> None:
@@ -547,7 +577,7 @@ class PybulletBackend(Backend):
 
     def _failed(self, target: NDArray[np.float64], walk_start: int, message: str) -> Trace:
         return nan_trace(self.robot, self.settings.dt, target.shape[0], int(walk_start), "error", message,
-                         np.asarray(self.terrain.gravity(), dtype=float))
+                         np.asarray(self.gravity, dtype=float))
 
     def raw_step_rate(self, targets: Sequence[NDArray[np.float64]], n_workers: int,
                       with_sensors: bool = True) -> float:

@@ -27,10 +27,13 @@ from modgait.store.lock import RunLock
 from modgait.store.schema import (
     BOOL_COLUMNS,
     EVAL_COLUMNS,
+    ROBUSTNESS_COLUMNS,
+    ROBUSTNESS_SAMPLE_COLUMNS,
     RUN_FILE,
     RUN_KEYS,
     SCHEMA_VERSION,
     TABLES,
+    create_robustness_schema,
     create_schema,
     quote,
     sql_name,
@@ -253,6 +256,30 @@ class RunStore:
         return Solution(int(eval_id), np.array(row[3:], dtype=float), json.loads(row[2]), self.problem(),
                         int(row[0]), int(row[1]))
 
+    def _has_table(self, name: str) -> bool:
+        return self.conn.execute("SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = ?",
+                                 (name,)).fetchone() is not None
+
+    def robustness(self) -> pd.DataFrame:
+        """The robustness study of each studied gait (`modgait robustness`), ordered by eval_id; empty if none."""
+        cols = [c for c, _ in ROBUSTNESS_COLUMNS]
+        if not self._has_table("robustness"):
+            return pd.DataFrame(columns=cols)
+        return pd.read_sql_query(f"SELECT {', '.join(quote(c) for c in cols)} FROM robustness ORDER BY eval_id",
+                                 self.conn)
+
+    def robustness_samples(self, eval_id: int | None = None) -> pd.DataFrame:
+        """Each studied gait's outcome in each world (ordered by eval_id, world_seed); empty if none."""
+        cols = [c for c, _ in ROBUSTNESS_SAMPLE_COLUMNS]
+        if not self._has_table("robustness_samples"):
+            return pd.DataFrame(columns=cols)
+        where, args = ("WHERE eval_id = ?", (int(eval_id),)) if eval_id is not None else ("", ())
+        df = pd.read_sql_query(f"SELECT {', '.join(quote(c) for c in cols)} FROM robustness_samples {where} "
+                               "ORDER BY eval_id, world_seed", self.conn, params=args)
+        for c in ("success", "fell"):
+            df[c] = df[c].astype(bool)
+        return df
+
     def records(self, generation: int) -> list[dict[str, Any]]:
         """Raw stored rows of one generation (dicts keyed by DataFrame column), ordered by index."""
         cols = [c for c, _ in EVAL_COLUMNS] + self.variables()
@@ -353,6 +380,29 @@ class RunWriter(RunStore):
                  stats["hypervolume_population"], len(pareto), stats["eval_wall_s"], stats["wall_s"], now))
             if complete:
                 self.set_state("complete")
+            self.conn.execute("COMMIT")
+        except BaseException:
+            if self.conn.in_transaction:
+                self.conn.execute("ROLLBACK")
+            raise
+
+    def write_robustness(self, gaits: Sequence[dict[str, Any]], samples: Sequence[dict[str, Any]]) -> None:
+        """Store a robustness study in one transaction: one row per gait, one per (gait, world) (plain dicts keyed
+        by the columns of ROBUSTNESS_COLUMNS / ROBUSTNESS_SAMPLE_COLUMNS); a gait studied before is replaced."""
+        gcols = [c for c, _ in ROBUSTNESS_COLUMNS]
+        scols = [c for c, _ in ROBUSTNESS_SAMPLE_COLUMNS]
+        ids = sorted({int(g["eval_id"]) for g in gaits})
+        try:
+            self.conn.execute("BEGIN IMMEDIATE")
+            create_robustness_schema(self.conn)
+            self.conn.executemany("DELETE FROM robustness WHERE eval_id = ?", [(i,) for i in ids])
+            self.conn.executemany("DELETE FROM robustness_samples WHERE eval_id = ?", [(i,) for i in ids])
+            self.conn.executemany(f"INSERT INTO robustness ({', '.join(quote(c) for c in gcols)}) VALUES "
+                                  f"({', '.join('?' * len(gcols))})", [tuple(json_safe(g[c]) for c in gcols)
+                                                                       for g in gaits])
+            self.conn.executemany(f"INSERT INTO robustness_samples ({', '.join(quote(c) for c in scols)}) VALUES "
+                                  f"({', '.join('?' * len(scols))})", [tuple(json_safe(r[c]) for c in scols)
+                                                                       for r in samples])
             self.conn.execute("COMMIT")
         except BaseException:
             if self.conn.in_transaction:

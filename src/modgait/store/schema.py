@@ -71,3 +71,43 @@ def create_schema(conn: sqlite3.Connection, variables: Sequence[str]) -> None:
             PRIMARY KEY (generation, rank));
         CREATE TABLE pareto (eval_id INTEGER PRIMARY KEY);
     """)
+
+
+# Robustness studies (`modgait robustness`): one row per studied gait and one per (gait, world). Created when the first
+# study is written (older stores have no such tables: they read as empty); a new study of a gait replaces its rows.
+STAT_SUFFIXES = ("mean", "p05", "p95")
+ROBUSTNESS_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("eval_id", "INTEGER PRIMARY KEY"),
+    ("samples", "INTEGER NOT NULL"),
+    ("first_world_seed", "INTEGER NOT NULL"),
+    ("success_rate", "REAL NOT NULL"),
+    ("fall_rate", "REAL NOT NULL"),
+    ("error_rate", "REAL NOT NULL"),
+    ("torque_violation_rate", "REAL NOT NULL"),
+    *((f"{o}_{s}", "REAL") for o in ("speed", "stability", "load") for s in STAT_SUFFIXES),
+    ("nominal_json", "TEXT NOT NULL"),
+    ("distribution_json", "TEXT NOT NULL"),
+    ("engine", "TEXT NOT NULL"),
+    ("created_at", "TEXT NOT NULL"),
+)
+ROBUSTNESS_SAMPLE_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("eval_id", "INTEGER NOT NULL"),
+    ("world_seed", "INTEGER NOT NULL"),
+    ("status", "TEXT NOT NULL"),
+    ("success", "INTEGER NOT NULL"),
+    ("fell", "INTEGER NOT NULL"),
+    ("speed", "REAL NOT NULL"),
+    ("stability", "REAL NOT NULL"),
+    ("load", "REAL NOT NULL"),
+    ("torque_violation", "REAL NOT NULL"),
+    ("peak_load", "REAL"),
+    ("max_torque_nm", "REAL"),
+)
+
+
+def create_robustness_schema(conn: sqlite3.Connection) -> None:
+    """Create the robustness tables if the store has none yet (inside the caller's transaction)."""
+    cols = ", ".join(f"{quote(c)} {t}" for c, t in ROBUSTNESS_COLUMNS)
+    scols = ", ".join(f"{quote(c)} {t}" for c, t in ROBUSTNESS_SAMPLE_COLUMNS)
+    conn.execute(f"CREATE TABLE IF NOT EXISTS robustness ({cols})")
+    conn.execute(f"CREATE TABLE IF NOT EXISTS robustness_samples ({scols}, PRIMARY KEY (eval_id, world_seed))")

@@ -45,3 +45,25 @@ class TerrainConfig(BaseModel):
 def step_edge_x(terrain: TerrainConfig, front_foot_x: float) -> float:
     """World x of the step edge, given the front feet's standing x."""
     return front_foot_x + terrain.step_distance_m
+
+
+def rough_heights(rms_m: float, corr_m: float, shape: tuple[int, int], spacing_m: float,
+                  rng: np.random.Generator) -> NDArray[np.float64]:
+    """A Gaussian random height field (rows = y, columns = x) with RMS height `rms_m` and correlation length `corr_m`.
+
+    White noise filtered by a Gaussian (periodic FFT convolution) has the autocorrelation exp(-r² / corr²): the
+    heights of two points corr_m apart correlate by 1/e. The field is shifted and scaled to mean 0 and exactly
+    `rms_m` RMS (0 gives a flat field).
+    """
+    ny, nx = shape
+    noise = rng.standard_normal((ny, nx))
+    if rms_m <= 0.0:
+        return np.zeros((ny, nx))
+    s = 0.5 * corr_m  # the kernel's standard deviation: convolving two of them gives the ACF's exp(-r²/corr²)
+    kx = 2.0 * np.pi * np.fft.rfftfreq(nx, d=spacing_m)
+    ky = 2.0 * np.pi * np.fft.fftfreq(ny, d=spacing_m)
+    kernel = np.exp(-0.5 * s * s * (ky[:, None] ** 2 + kx[None, :] ** 2))
+    field = np.fft.irfft2(np.fft.rfft2(noise) * kernel, s=(ny, nx))
+    field -= field.mean()
+    std = float(field.std())
+    return np.asarray(field * (rms_m / std) if std > 0 else np.zeros((ny, nx)), dtype=float)
