@@ -4,7 +4,8 @@ The picking rule here is the one the HTML report implements in JavaScript (``rep
 
 Rule (docs/analysis.md):
 
-1. Candidates: the Pareto set, optionally only successful solutions, then the thresholds
+1. Candidates: the Pareto set, optionally only successful solutions, optionally only solutions whose robustness
+   study (``modgait robustness``) found a success rate >= min_success_rate, then the thresholds
    (speed >= min_speed, stability >= min_stability, load <= max_load).
 2. Every objective is min-max normalised over the *whole* Pareto set (not only the candidates) into a
    "badness" in [0, 1]: 0 = the best value in the set, 1 = the worst (speed and stability are maximised,
@@ -27,6 +28,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
+from modgait.analysis.robustness import robust_data
 from modgait.analysis.runs import load_run
 from modgait.core.atomic import atomic_write_text
 from modgait.core.errors import UserError
@@ -61,12 +63,15 @@ class PickRequest:
     min_stability: float | None = None
     max_load: float | None = None
     success_only: bool = False
+    min_success_rate: float | None = None  # robustness: success in at least this share of the sampled worlds
 
     def describe(self) -> str:
         """One line saying which rule was applied."""
         parts = []
         if self.success_only:
             parts.append("successful only")
+        if self.min_success_rate is not None:
+            parts.append(f"success rate >= {self.min_success_rate:g}")
         if self.min_speed is not None:
             parts.append(f"speed >= {self.min_speed:g}")
         if self.min_stability is not None:
@@ -113,6 +118,8 @@ def validate_request(req: PickRequest) -> None:
         raise UserError("pick: use either --prefer or --weights, not both")
     if req.prefer is not None and req.prefer not in PREFER_CHOICES:
         raise UserError(f"--prefer: '{req.prefer}' is not one of {', '.join(PREFER_CHOICES)}")
+    if req.min_success_rate is not None and not 0.0 <= req.min_success_rate <= 1.0:
+        raise UserError(f"--min-success-rate: {req.min_success_rate:g} must be a share in [0, 1], e.g. 0.9")
     if req.weights is not None:
         if len(req.weights) != len(OBJECTIVES):
             raise UserError(f"--weights: give {len(OBJECTIVES)} weights (speed, stability, load)")
@@ -125,6 +132,9 @@ def candidates_mask(df: pd.DataFrame, req: PickRequest) -> NDArray[np.bool_]:
     m = np.ones(len(df), dtype=bool)
     if req.success_only:
         m &= df["success"].astype(bool).to_numpy()
+    if req.min_success_rate is not None:  # a gait without a robustness study is no candidate
+        rate = df["success_rate"].to_numpy(dtype=float) if "success_rate" in df.columns else np.full(len(df), np.nan)
+        m &= np.nan_to_num(rate, nan=-1.0) >= req.min_success_rate
     if req.min_speed is not None:
         m &= df["speed"].to_numpy(dtype=float) >= req.min_speed
     if req.min_stability is not None:
@@ -168,8 +178,18 @@ def pick_from_run(run: object, req: PickRequest, eval_id: int | None = None,
     """Pick from a run's Pareto set (or show `eval_id`); the JSON-friendly record printed by `modgait pick`."""
     if params_out is not None:
         check_output_file(Path(str(params_out)), "--params-out")
+    validate_request(req)
     data = load_run(Path(str(run)))
     pareto = data.pareto
+    with RunStore(data.run_dir) as st:
+        robust = robust_data(st, pareto)  # the robustness study, or a robust run's own worlds
+    if req.min_success_rate is not None and not robust:
+        raise UserError(f"--min-success-rate: {data.run_dir} has no robustness results yet; run "
+                        f"`modgait robustness {data.run_dir}` first")
+    if robust:
+        pareto = pareto.assign(
+            success_rate=[robust[e]["success_rate"] if e in robust else np.nan for e in pareto["eval_id"]],
+            samples=[robust[e]["samples"] if e in robust else np.nan for e in pareto["eval_id"]])
     if eval_id is not None:
         with RunStore(data.run_dir) as st:
             st.solution(eval_id)  # a UserError for an eval_id the run does not hold
@@ -184,12 +204,16 @@ def pick_from_run(run: object, req: PickRequest, eval_id: int | None = None,
     params = {k: float(row[k]) for k in data.variables}
     metric_keys = ("speed", "stability", "load", "peak_load", "max_connector_force_n", "max_bending_moment_nm",
                    "max_torque_nm", "torque_violation", "distance_x_m", "distance_y_m", "duration_s", "success",
-                   "fell", "feasible", "status", "generation")
+                   "fell", "feasible", "status", "generation", "success_rate", "samples")
     metrics = {}
     for k in metric_keys:
         if k in row.index:
             v = row[k]
             metrics[k] = v.item() if hasattr(v, "item") else v
+    for k in ("success_rate", "samples"):  # only a gait with a robustness study has them
+        v = metrics.pop(k, None)
+        if isinstance(v, int | float) and np.isfinite(v):
+            metrics[k] = int(v) if k == "samples" else float(v)
     out: dict[str, object] = {"eval_id": int(row["eval_id"]), "rule": rule, "in_pareto": in_pareto,
                               "n_pareto": int(len(pareto)), "run": str(data.run_dir), "problem": data.label(),
                               "params": params, "metrics": metrics}

@@ -43,6 +43,7 @@
   function describe(req) {
     var parts = [];
     if (req.success_only) parts.push("successful only");
+    if (req.min_success_rate != null) parts.push("success rate >= " + req.min_success_rate);
     if (req.min_speed != null) parts.push("speed >= " + req.min_speed);
     if (req.min_stability != null) parts.push("stability >= " + req.min_stability);
     if (req.max_load != null) parts.push("load <= " + req.max_load);
@@ -68,6 +69,7 @@
     var idx = [];
     S.forEach(function (s, i) {
       if (req.success_only && !s.success) return;
+      if (req.min_success_rate != null && !(s.robust && s.robust.success_rate >= req.min_success_rate)) return;
       if (req.min_speed != null && !(s.metrics.speed >= req.min_speed)) return;
       if (req.min_stability != null && !(s.metrics.stability >= req.min_stability)) return;
       if (req.max_load != null && !(s.metrics.load <= req.max_load)) return;
@@ -99,11 +101,23 @@
       marker: { size: 4.5, color: color, opacity: 0.85, line: { width: 0 } }
     };
   }
+  /* With robustness results the front shows each solution's success rate over the sampled worlds as colour and
+     marker size (trace 0); solutions without results are grey (trace 1). Without any: successful / failed. */
+  var ROBUST = S.some(function (s) { return !!s.robust; });
   var ok = [], bad = [];
-  S.forEach(function (s, i) { (s.success ? ok : bad).push(i); });
+  S.forEach(function (s, i) { ((ROBUST ? !!s.robust : s.success) ? ok : bad).push(i); });
+  function robustTrace(idx) {
+    var t = paretoTrace(idx, "success rate over sampled worlds (" + idx.length + ")", "#2a9d3f");
+    var rate = idx.map(function (i) { return S[i].robust.success_rate; });
+    t.marker = { size: rate.map(function (r) { return 3 + 7 * r; }), color: rate, cmin: 0, cmax: 1,
+      colorscale: "RdYlGn", showscale: true, opacity: 0.9, line: { width: 0 },
+      colorbar: { title: { text: "success rate" }, len: 0.5, x: 1.0 } };
+    return t;
+  }
   var traces = [
-    paretoTrace(ok, "successful (" + ok.length + ")", "#2a9d3f"),
-    paretoTrace(bad, "failed (" + bad.length + ")", "#d1495b"),
+    ROBUST ? robustTrace(ok) : paretoTrace(ok, "successful (" + ok.length + ")", "#2a9d3f"),
+    ROBUST ? paretoTrace(bad, "no robustness results (" + bad.length + ")", "#9a9a9a")
+      : paretoTrace(bad, "failed (" + bad.length + ")", "#d1495b"),
     { type: "scatter3d", mode: "markers", name: "selected", x: [], y: [], z: [], customdata: [], hoverinfo: "skip",
       marker: { size: 9, color: "#1f3fbf", symbol: "diamond", opacity: 1 } }
   ];
@@ -198,6 +212,35 @@
       yaxis: { title: { text: "N m" } }, legend: { orientation: "h", y: -0.35 } }, { displaylogo: false, displayModeBar: false });
   }
 
+  /* The selected solution's objectives over the sampled worlds (histograms; the nominal value as a line). */
+  function drawRobust(s) {
+    var note = document.getElementById("robust-note"), r = s.robust;
+    if (!r || !r.worlds || !r.worlds.speed || !r.worlds.speed.length) {
+      note.textContent = ROBUST ? "no robustness results for this solution" : "";
+      Plotly.purge("robust-dist");
+      return;
+    }
+    note.textContent = "over " + r.samples + " sampled worlds (" + r.source + "): success " +
+      Math.round(100 * r.success_rate) + " %, falls " + Math.round(100 * r.fall_rate) + " %, torque over the limit " +
+      Math.round(100 * r.torque_violation_rate) + " %";
+    var data = [], shapes = [], layout = { margin: { l: 40, r: 10, t: 30, b: 40 }, height: 230, showlegend: false,
+      title: { text: "objectives over the sampled worlds (line: nominal)", font: { size: 13 } } };
+    OBJ.forEach(function (k, j) {
+      var ax = j ? String(j + 1) : "";
+      var ok = r.worlds.ok ? r.worlds[k].filter(function (_, n) { return r.worlds.ok[n]; }) : r.worlds[k];
+      data.push({ type: "histogram", x: ok, name: k, xaxis: "x" + ax, yaxis: "y" + ax, nbinsx: 15,
+        marker: { color: "#1f77b4" } });
+      layout["xaxis" + ax] = { domain: [j / 3 + 0.03, (j + 1) / 3 - 0.03], title: { text: k }, anchor: "y" + ax };
+      layout["yaxis" + ax] = { anchor: "x" + ax };
+      if (r.nominal && typeof r.nominal[k] === "number") {
+        shapes.push({ type: "line", xref: "x" + ax, yref: "y" + ax + " domain", x0: r.nominal[k], x1: r.nominal[k],
+          y0: 0, y1: 1, line: { color: "#d1495b", width: 2 } });
+      }
+    });
+    layout.shapes = shapes;
+    Plotly.react("robust-dist", data, layout, { displaylogo: false, displayModeBar: false });
+  }
+
   var selected = null;
   function select(i, why, quiet) {
     var s = S[i];
@@ -211,6 +254,7 @@
     document.getElementById("sel-params").innerHTML = table(s.params);
     document.getElementById("sel-metrics").innerHTML = table(s.metrics_all);
     document.getElementById("sel-shell").textContent = "modgait pick " + DATA.run_arg + " --id " + s.eval_id;
+    drawRobust(s);
     var c = s.curves;
     if (c && c.status === "ok") {
       document.getElementById("curves-note").textContent = "";
@@ -227,7 +271,8 @@
   }
   function request(prefer, useWeights) {
     var req = { success_only: document.getElementById("success-only").checked,
-      min_speed: num("min-speed"), min_stability: num("min-stability"), max_load: num("max-load") };
+      min_speed: num("min-speed"), min_stability: num("min-stability"), max_load: num("max-load"),
+      min_success_rate: num("min-success-rate") };
     if (useWeights) {
       req.weights = ["w-speed", "w-stability", "w-load"].map(function (id) { return Number(document.getElementById(id).value); });
     } else if (prefer) {

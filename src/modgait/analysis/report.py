@@ -23,6 +23,7 @@ import pandas as pd
 from modgait.analysis import paper
 from modgait.analysis.figures import pareto_3d
 from modgait.analysis.pareto import knee_index
+from modgait.analysis.robustness import nominal_vs_robust, robust_data
 from modgait.analysis.runs import load_run
 from modgait.analysis.videos import ClipSettings, render_clips
 from modgait.core.atomic import atomic_write_text
@@ -52,10 +53,12 @@ def hover_text(row: pd.Series, params: Sequence[str]) -> str:
 
 
 def report_data(pareto: pd.DataFrame, variables: Sequence[str], curves: Sequence[dict[str, Any]] | None,
-                info: dict[str, Any], legs: Sequence[str], torque_max_nm: float, run_arg: str) -> dict[str, Any]:
+                info: dict[str, Any], legs: Sequence[str], torque_max_nm: float, run_arg: str,
+                robust: dict[int, dict[str, Any]] | None = None) -> dict[str, Any]:
     """The JSON the page embeds (one record per Pareto solution, in the order of `pareto`).
 
-    `variables`: the run's decision-variable names in vector order (RunStore.variables()).
+    `variables`: the run's decision-variable names in vector order (RunStore.variables()); `robust`: each studied
+    solution's robustness (analysis.robustness.robust_data), by eval_id.
     """
     params = list(variables)
     sols = []
@@ -69,6 +72,7 @@ def report_data(pareto: pd.DataFrame, variables: Sequence[str], curves: Sequence
             "metrics_all": m_all,
             "hover": hover_text(row, params),
             "curves": (curves[i] if curves is not None and i < len(curves) else None),
+            "robust": (robust or {}).get(int(row["eval_id"])),
         })
     return {"solutions": sols, "legs": list(legs), "torque_max_nm": torque_max_nm, "info": info,
             "run_arg": run_arg, "curves_note": "curves were not computed (report --no-curves)" if curves is None
@@ -159,7 +163,7 @@ def videos_section(clips: Sequence[dict[str, Any]], solutions: Sequence[dict[str
 
 
 def build_html(data: dict[str, Any], title: str, compare: dict[str, Any] | None,
-               videos: Sequence[dict[str, Any]] = ()) -> str:
+               videos: Sequence[dict[str, Any]] = (), robustness_html: str = "") -> str:
     """The whole page as one string (plotly.js, data, script and the `videos` clips inline)."""
     # deferred: plotly is slow to import
     import plotly.offline
@@ -183,6 +187,7 @@ def build_html(data: dict[str, Any], title: str, compare: dict[str, Any] | None,
 <p class="muted">Pareto set: {n} solutions, {n_ok} successful (green), {n - n_ok} failed (red). Knee point: eval
 {knee}. Hover a point for its gait parameters and metrics; click it to show its gait diagram and curves.</p>
 {videos_section(videos, data["solutions"])}</section>
+<section><h3>Robustness</h3>{robustness_html or ROBUSTNESS_NONE}</section>
 <section><h3>Run</h3>{info_section(data["info"])}</section>
 <section><h3>Proposed vs comparative method</h3>{compare_section(compare)}</section>
 </div>
@@ -199,6 +204,7 @@ load <input id="w-load" type="number" value="1" min="0" step="0.1">
 speed &ge; <input id="min-speed" type="number" step="0.01"> stability &ge; <input id="min-stability" type="number"
 step="0.01"> load &le; <input id="max-load" type="number" step="0.01">
 <label><input id="success-only" type="checkbox"> successful only</label>
+success rate &ge; <input id="min-success-rate" type="number" step="0.05" min="0" max="1">
 <button id="pick-thresholds">pick</button></fieldset>
 <div id="pick-result" class="muted"></div>
 <p class="muted">Rule: objectives are min-max normalised over the Pareto set (0 = best, 1 = worst); a preferred
@@ -212,6 +218,7 @@ shell: <code>modgait pick RUN --prefer knee</code>, <code>--weights 1,1,2</code>
 <div><h4>metrics</h4><div id="sel-metrics"></div></div></div>
 <p id="curves-note" class="muted"></p>
 <div id="gait"></div><div id="load"></div><div id="torque"></div>
+<p id="robust-note" class="muted"></p><div id="robust-dist"></div>
 </section>
 </div>
 </main>
@@ -219,6 +226,11 @@ shell: <code>modgait pick RUN --prefer knee</code>, <code>--weights 1,1,2</code>
 <script type="text/javascript">{_asset("report.js")}</script>
 </body></html>
 """
+
+
+ROBUSTNESS_NONE = ("<p class=\"muted\">No robustness study of this run: <code>modgait robustness RUN --samples "
+                   "32</code> re-simulates its Pareto set in sampled worlds (friction, mass, payload, motors, "
+                   "latency, rough ground); the front is then coloured by success rate.</p>")
 
 
 def write_html(path: Any, page: str) -> None:
@@ -275,7 +287,10 @@ def write_report(run: Any, out: Any = None, curves: bool = True, n_samples: int 
         "robot mass": f"{robot.total_mass_kg:.2f} kg, {robot.n_legs} legs",
         "created": data.meta.get("created", ""),
     }
-    if cv is not None:
+    if cv is not None and o.robust_samples:
+        info["re-simulation check"] = (f"not applicable: the stored objectives are the {o.robust_stat} over "
+                                       f"{o.robust_samples} worlds (robust run); the curves are the nominal model's")
+    elif cv is not None:
         diffs = [abs(float(c["load_mean"]) - float(r)) for c, r in zip(cv, pareto["load"], strict=True)
                  if c.get("status") == "ok"]
         worst = max(diffs) if diffs else float("nan")
@@ -286,9 +301,15 @@ def write_report(run: Any, out: Any = None, curves: bool = True, n_samples: int 
     if clips:
         info["videos"] = (f"{len(clips)} clips of {clip.seconds:g} s at {clip.fps:g} fps, {clip.size} "
                           f"(MuJoCo, headless), {sum(c['bytes'] for c in clips) / 1e6:.1f} MB inline")
-    page_data = report_data(pareto, params, cv, info, legs, data.problem.objectives.torque_max_nm, str(run))
+    with RunStore(data.run_dir) as st:
+        robust = robust_data(st, pareto)
+    if o.robust_samples:
+        info["robust optimisation"] = (f"{o.robust_stat} of each objective over {o.robust_samples} worlds per "
+                                       f"candidate, constraints in {o.robust_share:g} of them")
+    page_data = report_data(pareto, params, cv, info, legs, data.problem.objectives.torque_max_nm, str(run), robust)
     title = f"modgait report: {data.label()}"
-    page = build_html(page_data, title, compare, clips)
+    knee_row = pareto.iloc[knee_index(pareto)] if len(pareto) else None
+    page = build_html(page_data, title, compare, clips, nominal_vs_robust(knee_row, robust, bool(o.robust_samples)))
     write_html(path, page)
     files: list[Any] = [path]
     if len(pareto):

@@ -168,6 +168,9 @@ def pick(
     min_stability: Annotated[float | None, typer.Option("--min-stability", help="stability >= X")] = None,
     max_load: Annotated[float | None, typer.Option("--max-load", help="load <= X")] = None,
     success_only: Annotated[bool, typer.Option("--success-only", help="only successful solutions")] = False,
+    min_success_rate: Annotated[float | None, typer.Option("--min-success-rate", help="only solutions that "
+                                                           "succeeded in this share of sampled worlds (from "
+                                                           "`modgait robustness RUN`)")] = None,
     eval_id: Annotated[int | None, typer.Option("--id", help="show this eval_id instead of picking")] = None,
     params_out: Annotated[Path | None, typer.Option("--params-out", help="write the gait parameters as JSON "
                                                                           "(for evaluate/render --params)")] = None,
@@ -177,7 +180,8 @@ def pick(
     from modgait.analysis.pareto import PickRequest, parse_weights, pick_from_run  # deferred: pandas, pymoo
 
     req = PickRequest(prefer=prefer, weights=parse_weights(weights) if weights else None, min_speed=min_speed,
-                      min_stability=min_stability, max_load=max_load, success_only=success_only)
+                      min_stability=min_stability, max_load=max_load, success_only=success_only,
+                      min_success_rate=min_success_rate)
     out = pick_from_run(run, req, eval_id, params_out)
     if json_out:
         print(json.dumps(out))

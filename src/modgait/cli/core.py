@@ -23,13 +23,15 @@ def evaluate(
     params: Annotated[str | None, typer.Option("--params", help="JSON file of gait parameters")] = None,
     set_: Annotated[str | None, typer.Option("--set", help="e.g. L=0.2,V=0.1,H=0.15,beta=0.6")] = None,
     stand: Annotated[bool, typer.Option("--stand", help="standing trial (no stepping)")] = False,
+    world_seed: Annotated[int | None, typer.Option("--world-seed", help="simulate in this sampled world of the "
+                                                   "[robustness] distribution (e.g. one from `robustness`)")] = None,
     json_out: JsonOpt = False,
 ) -> None:
     """Simulate one gait (or a standing trial) and print its objectives and metrics."""
     if stand and (params or set_):
         given = ", ".join(f for f, v in (("--params", params), ("--set", set_)) if v)
         raise UserError(f"{given}: a standing trial (--stand) has no gait parameters; drop {given} or --stand")
-    out = evaluate_single(problem_from_options(problem), set_, params, stand)
+    out = evaluate_single(problem_from_options(problem), set_, params, stand, world_seed=world_seed)
     if json_out:
         print(json.dumps(out))
     else:

@@ -53,6 +53,8 @@ def render(
     elevation: Annotated[float, typer.Option("--elevation", help="camera elevation (deg, negative = down)")]
     = -20.0,
     distance: Annotated[float | None, typer.Option("--distance", help="camera distance (m)")] = None,
+    world_seed: Annotated[int | None, typer.Option("--world-seed", help="render it in this sampled world of the "
+                                                   "[robustness] distribution (as evaluate --world-seed)")] = None,
     json_out: JsonOpt = False,
 ) -> None:
     """Render a video of a gait on its terrain (headless MuJoCo, tracking camera, overlay)."""
@@ -60,7 +62,7 @@ def render(
 
     check_output_file(out, "-o")
     src = _source(run, solution, params, set_, problem)
-    res = render_solution(src, out, seconds, fps, size, overlay, azimuth, elevation, distance)
+    res = render_solution(src, out, seconds, fps, size, overlay, azimuth, elevation, distance, world_seed)
     if json_out:
         print(json.dumps(res))
         return

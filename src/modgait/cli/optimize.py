@@ -80,6 +80,12 @@ def optimize(
     chunk: Annotated[int | None, typer.Option("--chunk", help="evaluations per Dask task (0 = auto)")] = None,
     connect_timeout_s: Annotated[float | None, typer.Option("--connect-timeout-s", help="how long to try to reach "
                                                             "--scheduler (default 5 s)")] = None,
+    robust_samples: Annotated[int | None, typer.Option("--robust-samples", help="robust optimisation: evaluate "
+                                                       "every candidate in K sampled worlds ([robustness])")] = None,
+    robust_stat: Annotated[str | None, typer.Option("--robust-stat", help="with --robust-samples: mean (default) | "
+                                                    "cvar:ALPHA (e.g. cvar:0.2) | worst")] = None,
+    robust_share: Annotated[float | None, typer.Option("--robust-share", help="with --robust-samples: share of "
+                                                       "worlds every constraint must hold in (default 0.9)")] = None,
     runner: RunnerOpt = None, workers: WorkersOpt = None, scheduler: SchedulerOpt = None,
     dask_local: DaskLocalOpt = None, task_timeout_s: TimeoutOpt = None, retries: RetriesOpt = None,
     out: Annotated[Path | None, typer.Option("--out", help="run folder (default runs/<robot>-<gait>-<terrain>-"
@@ -92,10 +98,14 @@ def optimize(
     from modgait.optimize.run import run_optimization  # deferred: pandas, pymoo
 
     config, prob = optimize_problem(problem)
+    lone = [f for f, v in (("--robust-stat", robust_stat), ("--robust-share", robust_share)) if v is not None]
+    if lone and not robust_samples:
+        raise UserError(f"{', '.join(lone)}: only with --robust-samples K (K >= 1); without it nothing is sampled")
     over = {"objectives": objectives, "pop_size": pop, "generations": generations, "partitions": partitions,
             "seed": seed, "crossover_prob": crossover_prob, "crossover_eta": crossover_eta,
             "mutation_prob": mutation_prob, "mutation_eta": mutation_eta, "hv_ref": _floats("--hv-ref", hv_ref),
-            "chunk": chunk, "connect_timeout_s": connect_timeout_s,
+            "chunk": chunk, "connect_timeout_s": connect_timeout_s, "robust_samples": robust_samples,
+            "robust_stat": robust_stat, "robust_share": robust_share,
             **_runtime(runner, workers, scheduler, dask_local, task_timeout_s, retries)}
     cfg = build_optimize_config(config, prob, over)
     if out is None:

@@ -32,6 +32,7 @@ from modgait.optimize.callbacks import (
 )
 from modgait.optimize.folder import plan_folder
 from modgait.optimize.records import constraint_matrix, make_record, objective_matrix
+from modgait.optimize.robust import evaluate_robust
 from modgait.optimize.runners import Runner, make_runner
 from modgait.optimize.summary import RunSummary, summarise
 from modgait.problem.evaluator import Evaluator, cached_evaluator
@@ -114,7 +115,7 @@ def resume_run(run_dir: Path, progress: bool = True, overrides: dict[str, Any] |
     try:
         cfg = store.optimize_config()
         if overrides:
-            cfg = _with_runtime(cfg, overrides)
+            cfg = with_runtime(cfg, overrides)
         store.check_robot()  # an edited robot TOML or catalogue would mix two robots in one run
         ev = _evaluator(cfg)
         if store.is_complete():
@@ -132,7 +133,7 @@ def resume_run(run_dir: Path, progress: bool = True, overrides: dict[str, Any] |
         store.close()
 
 
-def _with_runtime(cfg: OptimizeConfig, overrides: dict[str, Any]) -> OptimizeConfig:
+def with_runtime(cfg: OptimizeConfig, overrides: dict[str, Any]) -> OptimizeConfig:
     """cfg with where-evaluations-run settings changed (None = keep); any other setting is a UserError.
 
     A new Dask address (scheduler or dask_local) replaces the stored address and runner, so OptimizeConfig's
@@ -169,7 +170,13 @@ def _ask(algo: Any, generation: int, first_id: int, timings: Timings) -> Generat
 
 def _simulate(cfg: OptimizeConfig, runner: Runner, variables: list[str], gen: Generation, bar: ProgressBar,
               timings: Timings) -> list[dict[str, Any]]:
-    """Evaluate the generation's decision vectors with the runner: one stored record each."""
+    """Evaluate the generation's decision vectors with the runner: one stored record each (robust: K worlds each)."""
+    if cfg.robust_samples:
+        with timings.measure("eval_s") as lap:
+            records = evaluate_robust(cfg, runner, variables, gen.xs, gen.index, gen.first_id, bar.advance)
+        gen.eval_s = lap.seconds
+        timings.n_simulated += len(gen.xs) * cfg.robust_samples
+        return records
     with timings.measure("eval_s") as lap:
         outcomes = runner.evaluate(gen.xs, gen.index, bar.advance)
     gen.eval_s = lap.seconds

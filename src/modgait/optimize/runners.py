@@ -16,7 +16,7 @@ import uuid
 import warnings
 from abc import ABC, abstractmethod
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import partial
 from typing import Any
@@ -35,6 +35,7 @@ from modgait.sim.base import backend_registry, register_backend
 log = logging.getLogger("modgait.optimize")
 
 OnDone = Callable[[int], None] | None
+Worlds = Sequence[int | None] | None  # one world seed per decision vector (None: the nominal model)
 NOMINAL_TASK = 16  # evaluations per thread that one task_timeout_s covers on the in-process runners
 POLL_S = 0.005  # how often the Dask runner looks for finished / overdue tasks
 WATCH_S = 0.25  # how often it asks the scheduler which submitted tasks a worker executes
@@ -96,8 +97,9 @@ class Runner(ABC):
     name = ""
 
     @abstractmethod
-    def evaluate(self, xs: NDArray[np.float64], generation: int, on_done: OnDone = None) -> list[Outcome]:
-        """One Outcome per row of xs, in order; failures are Outcomes too."""
+    def evaluate(self, xs: NDArray[np.float64], generation: int, on_done: OnDone = None,
+                 worlds: Worlds = None) -> list[Outcome]:
+        """One Outcome per row of xs, in order; failures are Outcomes too. worlds[i]: row i's world seed."""
 
     @property
     @abstractmethod
@@ -132,7 +134,8 @@ class LocalRunner(Runner):
         """Threads of the batch path."""
         return self.n_workers
 
-    def evaluate(self, xs: NDArray[np.float64], generation: int, on_done: OnDone = None) -> list[Outcome]:
+    def evaluate(self, xs: NDArray[np.float64], generation: int, on_done: OnDone = None,
+                 worlds: Worlds = None) -> list[Outcome]:
         """Evaluate the batch; isolate the vectors one by one if the batch fails."""
         xs = np.atleast_2d(np.asarray(xs, float))
         if len(xs) == 0:
@@ -145,7 +148,8 @@ class LocalRunner(Runner):
             if live[0] and on_done is not None:
                 on_done(n)
 
-        kind, val, dt = call_with_timeout(lambda: ev.evaluate(xs, self.n_workers, on_done=report), budget)
+        kind, val, dt = call_with_timeout(lambda: ev.evaluate(xs, self.n_workers, on_done=report, worlds=worlds),
+                                          budget)
         live[0] = False
         if kind == "ok":
             return [Outcome(guard_metrics(e.metrics), dt / len(xs), 1) for e in val]
@@ -153,8 +157,9 @@ class LocalRunner(Runner):
         log.warning("generation %d: the batch of %d evaluations %s; evaluating them one by one", generation,
                     len(xs), why)
         out: list[Outcome] = []
-        for x in xs:
-            kind, val, dt = call_with_timeout(partial(ev.evaluate, x[None], 1), self.task_timeout_s)
+        for i, x in enumerate(xs):
+            one = None if worlds is None else [worlds[i]]
+            kind, val, dt = call_with_timeout(partial(ev.evaluate, x[None], 1, worlds=one), self.task_timeout_s)
             if kind == "ok":
                 m = val[0].metrics
             elif kind == "timeout":
@@ -165,8 +170,8 @@ class LocalRunner(Runner):
         return out
 
 
-def run_chunk(problem: ProblemConfig, xs: NDArray[np.float64],
-              registry: dict[str, str]) -> list[tuple[Metrics, float]]:
+def run_chunk(problem: ProblemConfig, xs: NDArray[np.float64], registry: dict[str, str],
+              worlds: Worlds = None) -> list[tuple[Metrics, float]]:
     """Dask task: evaluate a chunk on this worker with its cached evaluator; (metrics, wall_s per evaluation)."""
     known = backend_registry()
     for name, spec in registry.items():
@@ -174,7 +179,7 @@ def run_chunk(problem: ProblemConfig, xs: NDArray[np.float64],
             register_backend(name, spec)
     ev = cached_evaluator(problem)
     t0 = time.perf_counter()
-    res = ev.evaluate(xs, n_workers=1)
+    res = ev.evaluate(xs, n_workers=1, worlds=worlds)
     dt = (time.perf_counter() - t0) / max(1, len(xs))
     return [(r.metrics, dt) for r in res]
 
@@ -267,7 +272,8 @@ class DaskRunner(Runner):
             if self.cluster is not None:
                 self.cluster.close()
 
-    def evaluate(self, xs: NDArray[np.float64], generation: int, on_done: OnDone = None) -> list[Outcome]:
+    def evaluate(self, xs: NDArray[np.float64], generation: int, on_done: OnDone = None,
+                 worlds: Worlds = None) -> list[Outcome]:
         """Submit the batch in chunks, gather with as_completed, retry failed chunks as single evaluations."""
         # deferred: distributed is slow to import (see __init__)
         from distributed import as_completed
@@ -287,7 +293,8 @@ class DaskRunner(Runner):
                 key = (f"modgait-{self.token}-g{generation}-i{task.items[0]}-n{len(task.items)}-a{task.attempt}"
                        f"-{self._seq}")
                 task.submitted = time.perf_counter()
-                fut = self.client.submit(run_chunk, self.problem, xs[list(task.items)], self.registry, key=key)
+                part = None if worlds is None else [worlds[i] for i in task.items]
+                fut = self.client.submit(run_chunk, self.problem, xs[list(task.items)], self.registry, part, key=key)
                 inflight[key] = [fut, task, None]
                 ac.add(fut)
             ready = ac.next_batch(block=False) if ac.has_ready() else []

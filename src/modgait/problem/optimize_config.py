@@ -6,12 +6,13 @@ import math
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, Field, ValidationError, model_validator
+from pydantic import BaseModel, Field, ValidationError, field_validator, model_validator
 
 from modgait.core.errors import UserError
 from modgait.core.validation import STRICT, format_validation_error
 from modgait.objectives.table import OBJECTIVES, hv_reference
 from modgait.problem.config import ConfigFile, GaitConfig, ProblemConfig, build_problem, read_config
+from modgait.problem.robustness import ROBUST_STATS, parse_stat
 
 DEFAULT_PATTERN = "tetrapod"  # `modgait optimize` default: hexapod, tetrapod, flat (docs/design.md)
 PAPER_POINTS = 91  # the paper's number of reference directions (12 partitions in 3-D, 90 in 2-D)
@@ -102,6 +103,20 @@ class OptimizeConfig(BaseModel):
     chunk: int = Field(default=0, ge=0, le=100_000, description="evaluations per Dask task; 0 = auto")
     connect_timeout_s: float = Field(default=5.0, gt=0.0, le=600.0, description="Dask scheduler connect timeout")
     hv_ref: tuple[float, ...] | None = Field(default=None, description="hypervolume reference point in J space")
+    robust_samples: int = Field(default=0, ge=0, le=1024, description="robust optimisation: worlds per candidate "
+                                "(problem [robustness]); 0 = the nominal model only")
+    robust_stat: str = Field(default="mean", description=f"statistic of each objective over the worlds: {ROBUST_STATS}")
+    robust_share: float = Field(default=0.9, gt=0.0, le=1.0, description="share of the worlds in which every "
+                                "constraint must hold")
+
+    @field_validator("robust_stat")
+    @classmethod
+    def _stat(cls, v: str) -> str:
+        try:
+            name, alpha = parse_stat(v)
+        except UserError:
+            raise ValueError(f"'{v}' is not one of {ROBUST_STATS}") from None
+        return f"cvar:{alpha:g}" if name == "cvar" else name
 
     @model_validator(mode="before")
     @classmethod
@@ -155,8 +170,14 @@ class OptimizeConfig(BaseModel):
         return self.hv_ref if self.hv_ref is not None else hv_reference(self.objectives)
 
     def result_key(self) -> dict[str, Any]:
-        """The settings that decide the result (everything but where evaluations run), as JSON data."""
-        return self.model_dump(mode="json", exclude=set(RUNTIME_FIELDS))
+        """The settings that decide the result (everything but where evaluations run), as JSON data.
+
+        A nominal run (robust_samples 0) never samples a world: its problem's [robustness] table does not count.
+        """
+        key = self.model_dump(mode="json", exclude=set(RUNTIME_FIELDS))
+        if not self.robust_samples:
+            key["problem"].pop("robustness", None)
+        return key
 
 
 def _address_ok(addr: str) -> bool:
