@@ -118,7 +118,7 @@ def evaluate(robot: str | ProblemConfig = "hexapod", gait: str = "tripod", terra
     check_in_bounds(x, cfg.gait.bounds, ev.pattern)
     plan = ev.plan(x)
     res = ev.run_targets(plan.q_target, plan.schedule.walk_start, plan.timing.period_s, plan.clamped,
-                         keep_trace=keep_trace)
+                         keep_trace=keep_trace, ik_error_m=plan.ik_error_m)
     names = variable_names(ev.robot.n_legs)
     return EvaluationResult(cfg, dict(zip(names, [float(v) for v in x], strict=True)), res.metrics,
                             plan.timing.period_s, res.trace)

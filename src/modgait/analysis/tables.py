@@ -18,7 +18,8 @@ _ROWS = [
     ("torque_violation", "torque constraint g (<= 0 ok)"), ("distance_x_m", "distance x (m)"),
     ("distance_y_m", "drift y (m)"), ("duration_s", "walking window (s)"), ("max_connector_force_n",
      "max connector force p99 (N)"), ("max_bending_moment_nm", "max bending moment p99 (N m)"),
-    ("clamped_targets", "clamped IK targets"), ("fell", "fell"), ("fell_reason", "why"), ("success", "success"),
+    ("clamped_targets", "clamped IK targets"), ("ik_error_m", "IK error p99 (m)"), ("fell", "fell"),
+    ("fell_reason", "why"), ("success", "success"),
     ("status", "status"),
 ]
 
@@ -37,10 +38,6 @@ def print_evaluation(out: Mapping[str, object], console: Console | None = None) 
     console.print(t)
     if "params" in out:
         console.print("params: " + ", ".join(f"{k}={v:.4g}" for k, v in out["params"].items()))  # type: ignore[attr-defined]
-    world = out.get("world")
-    if isinstance(world, Mapping):
-        console.print("world: " + ", ".join(f"{k}={_fmt(v)}" for k, v in world.items()
-                                            if isinstance(v, int | float) and not isinstance(v, bool)))
 
 
 def _fmt(v: object, digits: int = 4) -> str:
@@ -111,24 +108,3 @@ def print_pick(out: Mapping[str, Any], console: Console | None = None) -> None:
     console.print("params: " + ", ".join(f"{k}={v:.4g}" for k, v in out["params"].items()))
     if "params_file" in out:
         console.print(f"wrote {out['params_file']}")
-
-
-def print_robustness(res: Mapping[str, Any], console: Console | None = None) -> None:
-    """Print a robustness study (`modgait robustness`): one row per gait."""
-    console = console or Console()
-    t = Table(title=f"robustness of {res['run']}: {res['samples']} worlds from seed {res['first_world_seed']} "
-                    f"({res['engine']}, {res['evaluations']} simulations in {res['wall_s']:.1f} s)")
-    for col in ("eval_id", "success", "fall", "torque viol.", "speed mean [p05, p95]", "stability mean [p05, p95]",
-                "load mean [p05, p95]", "nominal: speed / stab. / load / success"):
-        t.add_column(col, justify="right")
-
-    def spread(d: Mapping[str, Any]) -> str:
-        return "n/a" if d["mean"] is None else f"{d['mean']:.3f} [{d['p05']:.3f}, {d['p95']:.3f}]"
-
-    for g in res["solutions"]:
-        n = g["nominal"]
-        t.add_row(str(g["eval_id"]), f"{100 * g['success_rate']:.0f} %", f"{100 * g['fall_rate']:.0f} %",
-                  f"{100 * g['torque_violation_rate']:.0f} %", spread(g["speed"]), spread(g["stability"]),
-                  spread(g["load"]), f"{n['speed']:.3f} / {n['stability']:.3f} / {n['load']:.3f} / "
-                  f"{'yes' if n['success'] else 'no'}")
-    console.print(t)

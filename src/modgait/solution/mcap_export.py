@@ -281,8 +281,8 @@ def export_mcap(src: SolutionSource, out: Path, seconds: float | None = None) ->
     backend = mujoco_backend(ev)
     trace, states = step_simulation(backend, plan.q_target, sched.walk_start)
     poses = sensor_time_poses(backend, states, trace.n_steps)
-    metrics = ev.score(trace, plan.timing.period_s, plan.clamped).to_dict() if trace.n_steps - sched.walk_start >= 2 \
-        else {}
+    scored = trace.n_steps - sched.walk_start >= 2
+    metrics = ev.score(trace, plan.timing.period_s, plan.clamped, plan.ik_error_m).to_dict() if scored else {}
     keys = ("speed", "stability", "load", "peak_load", "max_torque_nm", "torque_violation", "fell", "success",
             "status", "distance_x_m", "duration_s")
     robot = ev.robot
