@@ -38,6 +38,10 @@ def print_evaluation(out: Mapping[str, object], console: Console | None = None) 
     console.print(t)
     if "params" in out:
         console.print("params: " + ", ".join(f"{k}={v:.4g}" for k, v in out["params"].items()))  # type: ignore[attr-defined]
+    world = out.get("world")
+    if isinstance(world, Mapping):
+        console.print("world: " + ", ".join(f"{k}={_fmt(v)}" for k, v in world.items()
+                                            if isinstance(v, int | float) and not isinstance(v, bool)))
 
 
 def _fmt(v: object, digits: int = 4) -> str:
@@ -108,3 +112,24 @@ def print_pick(out: Mapping[str, Any], console: Console | None = None) -> None:
     console.print("params: " + ", ".join(f"{k}={v:.4g}" for k, v in out["params"].items()))
     if "params_file" in out:
         console.print(f"wrote {out['params_file']}")
+
+
+def print_robustness(res: Mapping[str, Any], console: Console | None = None) -> None:
+    """Print a robustness study (`modgait robustness`): one row per gait."""
+    console = console or Console()
+    t = Table(title=f"robustness of {res['run']}: {res['samples']} worlds from seed {res['first_world_seed']} "
+                    f"({res['engine']}, {res['evaluations']} simulations in {res['wall_s']:.1f} s)")
+    for col in ("eval_id", "success", "fall", "torque viol.", "speed mean [p05, p95]", "stability mean [p05, p95]",
+                "load mean [p05, p95]", "nominal: speed / stab. / load / success"):
+        t.add_column(col, justify="right")
+
+    def spread(d: Mapping[str, Any]) -> str:
+        return "n/a" if d["mean"] is None else f"{d['mean']:.3f} [{d['p05']:.3f}, {d['p95']:.3f}]"
+
+    for g in res["solutions"]:
+        n = g["nominal"]
+        t.add_row(str(g["eval_id"]), f"{100 * g['success_rate']:.0f} %", f"{100 * g['fall_rate']:.0f} %",
+                  f"{100 * g['torque_violation_rate']:.0f} %", spread(g["speed"]), spread(g["stability"]),
+                  spread(g["load"]), f"{n['speed']:.3f} / {n['stability']:.3f} / {n['load']:.3f} / "
+                  f"{'yes' if n['success'] else 'no'}")
+    console.print(t)

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import dataclasses
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -19,13 +20,16 @@ from modgait.gait.patterns import Pattern, get_pattern
 from modgait.objectives.metrics import Geometry, Metrics, compute_metrics, failed_metrics
 from modgait.objectives.support import inscribed_radius
 from modgait.problem.config import ProblemConfig
+from modgait.problem.robustness import sample_world
 from modgait.robot.assembly import build_robot
 from modgait.robot.multibody import MultiBody
 from modgait.sim.base import Backend, get_backend
 from modgait.sim.trace import Trace, copy_trace
+from modgait.sim.world import World, world_commands, world_terrain
 from modgait.terrain.terrain import step_edge_x
 
 R = TypeVar("R")  # what a rollout consumer returns
+WORLDS_KEPT = 256  # sampled worlds an Evaluator remembers
 
 
 def robot_geometry(robot: MultiBody, cfg: ProblemConfig) -> Geometry:
@@ -81,6 +85,7 @@ class Evaluator:
         self.geometry = robot_geometry(self.robot, cfg)
         self.q_stand = standing_pose(self.robot)
         self._backend: Backend | None = None
+        self._worlds: dict[int, World] = {}
 
     @property
     def backend(self) -> Backend:
@@ -108,16 +113,39 @@ class Evaluator:
         sched = self.schedule(x) if schedule is None else schedule
         return plan_joints(self.robot, self.pattern, decode(x, self.robot.n_legs), sched, self.q_stand)
 
-    def score(self, trace: Trace, period_s: float | None, clamped: int = 0, ik_error_m: float = 0.0) -> Metrics:
-        """Objectives, constraints and recorded metrics of a simulated trace (period_s: the gait's T, None: none)."""
-        return compute_metrics(trace, self.geometry, self.cfg.terrain, self.cfg.objectives, clamped, period_s,
-                               ik_error_m)
+    def world(self, seed: int | None) -> World | None:
+        """The world of `seed` under the problem's [robustness] distribution (None: the nominal model)."""
+        if seed is None:
+            return None
+        w = self._worlds.get(int(seed))
+        if w is None:
+            if len(self._worlds) >= WORLDS_KEPT:
+                self._worlds.clear()
+            w = self._worlds[int(seed)] = sample_world(self.cfg.robustness, self.robot, self.cfg.terrain, int(seed))
+        return w
+
+    def score(self, trace: Trace, period_s: float | None, clamped: int = 0, ik_error_m: float = 0.0,
+              world: World | None = None) -> Metrics:
+        """Objectives, constraints and recorded metrics of a simulated trace (period_s: the gait's T, None: none).
+
+        In a sampled `world` the step's height is the world's and the torque constraint's limit scales with its
+        motors' peak torque; the load stays normalised by the nominal robot's weight (comparable across worlds).
+        """
+        geo, obj = self.geometry, self.cfg.objectives
+        if world is not None:
+            if geo.step_edge_x_m is not None:
+                geo = dataclasses.replace(geo, step_height_m=world_terrain(self.cfg.terrain, world).step_height_m)
+            if world.torque_scale != 1.0:
+                obj = obj.model_copy(update={"torque_max_nm": obj.torque_max_nm * world.torque_scale})
+        return compute_metrics(trace, geo, self.cfg.terrain, obj, clamped, period_s, ik_error_m)
 
     def rollout(self, xs: NDArray[np.float64], n_workers: int,
-                consume: Callable[[int, JointPlan, Trace], R]) -> list[R | None]:
+                consume: Callable[[int, JointPlan, Trace], R],
+                worlds: Sequence[int | None] | None = None) -> list[R | None]:
         """Plan each row of xs and simulate the plans: consume(i, plan, trace) per row i; None where planning failed.
 
-        The trace may be a view into engine buffers, valid only during the call: copy what you keep.
+        The trace may be a view into engine buffers, valid only during the call: copy what you keep. `worlds[i]`:
+        the world seed row i is simulated in (None: nominal), all rows in one batch of the engine.
         """
         plans: list[JointPlan | None] = []
         for x in xs:
@@ -130,27 +158,39 @@ class Evaluator:
         out: list[R | None] = [None] * len(plans)
         if not okplans:
             return out
-        done = self.backend.simulate([p.q_target for p in okplans], [p.schedule.walk_start for p in okplans],
-                                     n_workers, lambda k, tr: consume(ok[k], okplans[k], tr))
+        starts = [p.schedule.walk_start for p in okplans]
+        if worlds is None:
+            done = self.backend.simulate([p.q_target for p in okplans], starts, n_workers,
+                                         lambda k, tr: consume(ok[k], okplans[k], tr))
+        else:
+            ws = [self.world(worlds[i]) for i in ok]
+            commands = [world_commands(p.q_target, self.cfg.sim.dt, w) for p, w in zip(okplans, ws, strict=True)]
+            done = self.backend.simulate(commands, starts, n_workers, lambda k, tr: consume(ok[k], okplans[k], tr),
+                                         worlds=ws)
         for i, d in zip(ok, done, strict=True):
             out[i] = d
         return out
 
     def evaluate(self, xs: NDArray[np.float64], n_workers: int = 1, keep_traces: bool = False,
-                 on_done: Callable[[int], None] | None = None) -> list[Evaluation]:
+                 on_done: Callable[[int], None] | None = None,
+                 worlds: Sequence[int | None] | None = None) -> list[Evaluation]:
         """Evaluate a batch (B, n_var); a failing simulation becomes a failed record, never an exception.
 
         on_done(n), if given, is called as evaluations finish (n of them at a time), e.g. for a progress bar.
+        worlds: one world seed per row (None: the nominal model), e.g. a gait repeated in K sampled worlds.
         """
         xs = np.atleast_2d(np.asarray(xs, dtype=float))
+        if worlds is not None and len(worlds) != len(xs):
+            raise ValueError(f"{len(worlds)} world seeds for {len(xs)} decision vectors")
 
         def consume(i: int, plan: JointPlan, tr: Trace) -> Evaluation:
-            m = self.score(tr, plan.timing.period_s, plan.clamped, plan.ik_error_m)
+            m = self.score(tr, plan.timing.period_s, plan.clamped, plan.ik_error_m,
+                           world=self.world(worlds[i]) if worlds is not None else None)
             if on_done is not None:
                 on_done(1)
             return Evaluation(xs[i], m, copy_trace(tr) if keep_traces else None, plan if keep_traces else None)
 
-        done = self.rollout(xs, n_workers, consume)
+        done = self.rollout(xs, n_workers, consume, worlds)
         n_failed = sum(d is None for d in done)
         if on_done is not None and n_failed:
             on_done(n_failed)
@@ -158,27 +198,35 @@ class Evaluator:
                 for x, d in zip(xs, done, strict=True)]
 
     def run_targets(self, q: NDArray[np.float64], walk_start: int, period_s: float | None, clamped: int = 0,
-                    keep_trace: bool = False, ik_error_m: float = 0.0) -> Evaluation:
+                    keep_trace: bool = False, ik_error_m: float = 0.0, world_seed: int | None = None) -> Evaluation:
         """Simulate joint targets q (n_steps, n_joints) and score them (a plan, a standing pose, a replayed file).
 
         walk_start: first step of the scored window; period_s: the gait's T (None: no gait); clamped, ik_error_m:
-        targets the planner clamped and its p99 foot error. The Evaluation has no decision vector (x is NaN), no plan.
+        targets the planner clamped and its p99 foot error; world_seed: a sampled world to simulate in (the
+        targets are what the servos are sent). The Evaluation has no decision vector (x is NaN), no plan.
         """
+        world = self.world(world_seed)
+
         def consume(_: int, tr: Trace) -> Evaluation:
             kept = copy_trace(tr) if keep_trace else None
             return Evaluation(np.full(self.n_var, np.nan),
-                              self.score(tr if kept is None else kept, period_s, clamped, ik_error_m), kept, None)
+                              self.score(tr if kept is None else kept, period_s, clamped, ik_error_m, world=world),
+                              kept, None)
 
-        result: Evaluation = self.backend.simulate([q], [walk_start], 1, consume)[0]
+        if world is None:
+            result: Evaluation = self.backend.simulate([q], [walk_start], 1, consume)[0]
+        else:
+            result = self.backend.simulate([world_commands(q, self.cfg.sim.dt, world)], [walk_start], 1, consume,
+                                           worlds=[world])[0]
         return result
 
-    def stand(self, seconds: float = 5.0) -> Evaluation:
-        """A standing trial: the standing pose held for `seconds` after the settling period."""
+    def stand(self, seconds: float = 5.0, world_seed: int | None = None) -> Evaluation:
+        """A standing trial: the standing pose held for `seconds` after the settling period (in a sampled world)."""
         s = self.cfg.sim
         n_settle = int(round(s.settle_s / s.dt))
         n = n_settle + int(round(seconds / s.dt))
         q = np.broadcast_to(self.q_stand, (n, self.robot.n_joints)).copy()
-        return self.run_targets(q, n_settle, None, keep_trace=True)
+        return self.run_targets(q, n_settle, None, keep_trace=True, world_seed=world_seed)
 
 
 @lru_cache(maxsize=4)
@@ -192,19 +240,22 @@ EVAL_JSON_KEYS = ("speed", "stability", "load", "peak_load", "max_torque_nm", "t
 
 
 def evaluate_single(cfg: ProblemConfig, set_expr: str | None = None, params_path: str | None = None,
-                    stand: bool = False, stand_s: float = 5.0) -> dict[str, object]:
-    """Evaluate one gait (mid-range default, overridden by a params file and --set) or a standing trial."""
+                    stand: bool = False, stand_s: float = 5.0, world_seed: int | None = None) -> dict[str, object]:
+    """Evaluate one gait (mid-range default, overridden by a params file and --set) or a standing trial.
+
+    world_seed: simulate it in that world of the problem's [robustness] distribution (the output says which).
+    """
     ev = Evaluator(cfg)
     x: NDArray[np.float64] | None = None
     plan: JointPlan | None = None
     if stand:
-        result = ev.stand(stand_s)
+        result = ev.stand(stand_s, world_seed)
     else:
         x = parse_params(ev.robot.n_legs, ev.default_x(), set_expr, Path(params_path) if params_path else None)
         check_in_bounds(x, cfg.gait.bounds, ev.pattern)
         plan = ev.plan(x)
         result = ev.run_targets(plan.q_target, plan.schedule.walk_start, plan.timing.period_s, plan.clamped,
-                                ik_error_m=plan.ik_error_m)
+                                ik_error_m=plan.ik_error_m, world_seed=world_seed)
     d = result.metrics.to_dict()
     out: dict[str, object] = {k: d[k] for k in EVAL_JSON_KEYS}
     out.update({k: v for k, v in d.items() if k not in out})
@@ -213,4 +264,7 @@ def evaluate_single(cfg: ProblemConfig, set_expr: str | None = None, params_path
     if x is not None and plan is not None:
         out["params"] = dict(zip(variable_names(ev.robot.n_legs), [float(v) for v in x], strict=True))
         out["period_s"] = plan.timing.period_s
+    world = ev.world(world_seed)
+    if world is not None:
+        out["world"] = world.describe()
     return out

@@ -17,6 +17,7 @@ from modgait.gait.generator import Schedule
 from modgait.problem.evaluator import Evaluator, cached_evaluator
 from modgait.sim.mujoco_backend import MujocoBackend
 from modgait.sim.render import VideoSettings, parse_size, render_video, video_format
+from modgait.sim.world import world_commands
 from modgait.solution.source import SolutionSource, summary_metrics
 
 
@@ -30,11 +31,13 @@ def mujoco_backend(ev: Evaluator) -> MujocoBackend:
 
 def render_solution(src: SolutionSource, out: Path, seconds: float | None = None, fps: float = 30.0,
                     size: str = "640x480", overlay: bool = True, azimuth_deg: float = 110.0,
-                    elevation_deg: float = -20.0, distance_m: float | None = None) -> dict[str, Any]:
+                    elevation_deg: float = -20.0, distance_m: float | None = None,
+                    world_seed: int | None = None) -> dict[str, Any]:
     """Render the gait to an mp4 / gif; `seconds` defaults to the evaluation (settle + ramp + walking window).
 
     Returns a summary with the frame count and the objectives of the re-simulated walking window (equal to
-    the evaluation's when `seconds` is the evaluation's duration).
+    the evaluation's when `seconds` is the evaluation's duration). `world_seed`: in that sampled world of the
+    problem's [robustness] distribution (its model, ground and commands; equal to `evaluate --world-seed`).
     """
     fmt = video_format(out)
     width, height = parse_size(size, fmt)
@@ -52,12 +55,15 @@ def render_solution(src: SolutionSource, out: Path, seconds: float | None = None
     plan = ev.plan(src.x, sched)
     settings = VideoSettings(width=width, height=height, fps=fps, overlay=overlay, azimuth_deg=azimuth_deg,
                              elevation_deg=elevation_deg, distance_m=distance_m)
-    rec = render_video(mujoco_backend(ev), plan.q_target, sched.walk_start, Path(out), settings, n_frames,
-                       ev.geometry.weight_n)
+    world = ev.world(world_seed)
+    rec = render_video(mujoco_backend(ev).for_world(world), world_commands(plan.q_target, s.dt, world),
+                       sched.walk_start, Path(out), settings, n_frames, ev.geometry.weight_n)
     summary: dict[str, Any] = {"path": str(rec.path), "format": rec.fmt, "frames": rec.frames, "fps": fps,
                                "width": width, "height": height, "seconds": duration,
                                "gl": os.environ.get("MUJOCO_GL", ""), "source": src.origin}
     if rec.trace.n_steps - rec.trace.walk_start >= 2:
         summary["metrics"] = summary_metrics(
-            ev.score(rec.trace, plan.timing.period_s, plan.clamped, plan.ik_error_m).to_dict())
+            ev.score(rec.trace, plan.timing.period_s, plan.clamped, plan.ik_error_m, world=world).to_dict())
+    if world is not None:
+        summary["world"] = world.describe()
     return summary
