@@ -233,7 +233,9 @@ def run_plan(cands: Sequence[Candidate], out: Path, s: PlanSettings, req: PickRe
         _write_manifest(out, manifest)
         t0 = time.perf_counter()
         how = ensure_run(configs[cell.key], run_dir, progress=progress)
-        entries[cell.key].update({"status": "done", "how": how, "wall_s": round(time.perf_counter() - t0, 3)})
+        entries[cell.key].update({"status": "done", "how": how})
+        if how != "reused" or "wall_s" not in entries[cell.key]:  # a reused cell keeps the time it took to run
+            entries[cell.key]["wall_s"] = round(time.perf_counter() - t0, 3)
         _write_manifest(out, manifest)
     results = []
     masses = {c.name: c.robot().total_mass_kg for c in cands if c.name in robots}
