@@ -23,7 +23,7 @@ from modgait.problem.config import ProblemConfig
 from modgait.problem.robustness import sample_world
 from modgait.robot.assembly import build_robot
 from modgait.robot.multibody import MultiBody
-from modgait.sim.base import Backend, get_backend
+from modgait.sim.base import Backend, LazyTargets, get_backend
 from modgait.sim.trace import Trace, copy_trace
 from modgait.sim.world import World, world_commands, world_terrain
 from modgait.terrain.terrain import step_edge_x
@@ -147,26 +147,40 @@ class Evaluator:
         The trace may be a view into engine buffers, valid only during the call: copy what you keep. `worlds[i]`:
         the world seed row i is simulated in (None: nominal), all rows in one batch of the engine.
         """
-        plans: list[JointPlan | None] = []
+        scheds: list[Schedule | None] = []
         for x in xs:
             try:
-                plans.append(self.plan(x))
+                s = self.schedule(x)
+                scheds.append(s if s.n_steps > 0 and s.walk_start >= 0 else None)
             except Exception:  # noqa: BLE001 - a bad vector is a failed record, not a crashed batch
-                plans.append(None)
-        ok = [i for i, p in enumerate(plans) if p is not None]
-        okplans = [p for p in plans if p is not None]
-        out: list[R | None] = [None] * len(plans)
-        if not okplans:
+                scheds.append(None)
+        ok = [i for i, s in enumerate(scheds) if s is not None]
+        out: list[R | None] = [None] * len(xs)
+        if not ok:
             return out
-        starts = [p.schedule.walk_start for p in okplans]
-        if worlds is None:
-            done = self.backend.simulate([p.q_target for p in okplans], starts, n_workers,
-                                         lambda k, tr: consume(ok[k], okplans[k], tr))
+        okscheds = [s for s in scheds if s is not None]
+        ws = None if worlds is None else [self.world(worlds[i]) for i in ok]
+        plans: dict[int, JointPlan | None] = {}
+
+        def make(k: int) -> NDArray[np.float64]:
+            """Row ok[k]'s targets, planned when the backend starts it (overlapping the simulation of others)."""
+            try:
+                plan = plans[k] = self.plan(xs[ok[k]], okscheds[k])
+            except Exception:  # noqa: BLE001 - its record is the planning failure; it is simulated standing
+                plans[k] = None
+                return np.broadcast_to(self.q_stand, (okscheds[k].n_steps, self.robot.n_joints)).copy()
+            return plan.q_target if ws is None else world_commands(plan.q_target, self.cfg.sim.dt, ws[k])
+
+        def deliver(k: int, tr: Trace) -> R | None:
+            plan = plans[k]
+            return None if plan is None else consume(ok[k], plan, tr)
+
+        targets = LazyTargets([s.n_steps for s in okscheds], make)
+        starts = [s.walk_start for s in okscheds]
+        if ws is None:
+            done = self.backend.simulate(targets, starts, n_workers, deliver)
         else:
-            ws = [self.world(worlds[i]) for i in ok]
-            commands = [world_commands(p.q_target, self.cfg.sim.dt, w) for p, w in zip(okplans, ws, strict=True)]
-            done = self.backend.simulate(commands, starts, n_workers, lambda k, tr: consume(ok[k], okplans[k], tr),
-                                         worlds=ws)
+            done = self.backend.simulate(targets, starts, n_workers, deliver, worlds=ws)
         for i, d in zip(ok, done, strict=True):
             out[i] = d
         return out

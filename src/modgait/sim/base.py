@@ -6,7 +6,7 @@ import importlib
 from abc import ABC, abstractmethod
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
-from typing import Any, Literal
+from typing import Any, Literal, overload
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,6 +45,43 @@ class SimSettings(BaseModel):
 
 
 Consumer = Callable[[int, Trace], Any]  # called with (batch index, trace) as soon as a trace is read out
+
+
+class LazyTargets(Sequence[NDArray[np.float64]]):
+    """Joint-target arrays made on first access, with their lengths known before: a backend that takes the
+    gaits one by one (MuJoCo) starts simulating the first while the others are still being planned."""
+
+    def __init__(self, lengths: Sequence[int], make: Callable[[int], NDArray[np.float64]]) -> None:
+        self.lengths = [int(n) for n in lengths]
+        self._make = make
+        self._made: dict[int, NDArray[np.float64]] = {}
+
+    def __len__(self) -> int:
+        return len(self.lengths)
+
+    @overload
+    def __getitem__(self, i: int) -> NDArray[np.float64]: ...
+
+    @overload
+    def __getitem__(self, i: slice) -> list[NDArray[np.float64]]: ...
+
+    def __getitem__(self, i: int | slice) -> NDArray[np.float64] | list[NDArray[np.float64]]:
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        if i < 0:
+            i += len(self)
+        if not 0 <= i < len(self):
+            raise IndexError(i)
+        if i not in self._made:
+            self._made[i] = self._make(i)
+        return self._made[i]
+
+
+def target_lengths(targets: Sequence[NDArray[np.float64]]) -> list[int]:
+    """Control steps of each target array (without making LazyTargets' arrays)."""
+    if isinstance(targets, LazyTargets):
+        return list(targets.lengths)
+    return [int(t.shape[0]) for t in targets]
 WORLD_MODELS_KEPT = 32  # compiled world models a backend keeps (a generation's worlds, with room)
 
 

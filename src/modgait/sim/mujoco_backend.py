@@ -18,7 +18,7 @@ from mujoco import rollout
 from numpy.typing import NDArray
 
 from modgait.robot.multibody import MultiBody
-from modgait.sim.base import Backend, Consumer, SimSettings
+from modgait.sim.base import Backend, Consumer, SimSettings, target_lengths
 from modgait.sim.mjcf import hfield_data, to_mjcf, with_world_ground
 from modgait.sim.mujoco_log import route_mujoco_warnings
 from modgait.sim.trace import Trace, nan_trace
@@ -180,7 +180,7 @@ class MujocoBackend(Backend):
         """
         n_workers = max(1, n_workers)
         models = [self.for_world(w) for w in worlds] if worlds is not None else [self] * len(targets)
-        lengths = [int(t.shape[0]) for t in targets]
+        lengths = target_lengths(targets)  # LazyTargets: each gait is planned when it starts (on this thread)
         order = deque(sorted(range(len(targets)), key=lambda i: -lengths[i]))
         out: list[Any] = [None] * len(targets)
         if not targets:
