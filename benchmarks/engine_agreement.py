@@ -1,6 +1,7 @@
 """Engine agreement: the same random gaits on MuJoCo and PyBullet, per-metric differences as a table.
 
-Usage: python benchmarks/engine_agreement.py [--n 20] [--seed 7] [--max-walk-s 4] [--workers 2] [--json]
+Usage: python benchmarks/engine_agreement.py [--n 20] [--seed 7] [--max-walk-s 4] [--workers 2] [--contact fast]
+       [--json]
 """
 
 from __future__ import annotations
@@ -21,8 +22,8 @@ ROBOTS = {"hexapod": "tripod", "quadruped": "trot"}
 METRICS = ("speed", "stability", "load", "peak_load", "max_torque_nm")
 
 
-def problem(robot: str, engine: str, max_walk_s: float) -> ProblemConfig:
-    sim = SimSettings(settle_s=0.3, max_walk_s=max_walk_s)
+def problem(robot: str, engine: str, max_walk_s: float, contact: str = "fast") -> ProblemConfig:
+    sim = SimSettings.model_validate({"settle_s": 0.3, "max_walk_s": max_walk_s, "contact": contact})
     return ProblemConfig(robot=robot, engine=engine, gait={"pattern": ROBOTS[robot]}, sim=sim)  # type: ignore[arg-type]
 
 
@@ -31,12 +32,13 @@ def random_gaits(ev: Evaluator, n: int, seed: int) -> np.ndarray:
     return ev.lower + rng.random((n, ev.n_var)) * (ev.upper - ev.lower)
 
 
-def run_pair(robot: str, n: int = 20, seed: int = 7, max_walk_s: float = 4.0, workers: int = 2) -> dict[str, Any]:
-    """Metrics of n random gaits on both engines: {engine: {metric: array}} plus timings."""
+def run_pair(robot: str, n: int = 20, seed: int = 7, max_walk_s: float = 4.0, workers: int = 2,
+             contact: str = "fast") -> dict[str, Any]:
+    """Metrics of n random gaits on both engines: {engine: {metric: array}} plus timings (MuJoCo: `contact`)."""
     out: dict[str, Any] = {"robot": robot, "n": n, "seed": seed, "max_walk_s": max_walk_s}
     xs = None
     for engine in ("mujoco", "pybullet"):
-        ev = Evaluator(problem(robot, engine, max_walk_s))
+        ev = Evaluator(problem(robot, engine, max_walk_s, contact))
         if xs is None:
             xs = random_gaits(ev, n, seed)
         t0 = time.perf_counter()
@@ -129,6 +131,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--robots", default="hexapod,quadruped")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--contact", default="fast", help="MuJoCo contact model (sim.contact)")
     ap.add_argument("--dump", action="store_true", help="print every gait's metrics")
     ap.add_argument("--convergence", action="store_true", help="load statistics vs physics time step instead")
     a = ap.parse_args()
@@ -146,7 +149,7 @@ def main() -> None:
         return
     report = {}
     for robot in a.robots.split(","):
-        pair = run_pair(robot, a.n, a.seed, a.max_walk_s, a.workers)
+        pair = run_pair(robot, a.n, a.seed, a.max_walk_s, a.workers, a.contact)
         rows = table(pair)
         report[robot] = {"rows": rows, "mujoco_wall_s": pair["mujoco_wall_s"],
                          "pybullet_wall_s": pair["pybullet_wall_s"]}

@@ -57,7 +57,10 @@ def bench_evaluate(n: int = 91, seconds: float = 10.0, workers: int = 0, engine:
     """Evaluations/s end to end vs the raw engine step rate of the same model and controls.
 
     For MuJoCo with `reference`, the same batch also runs with the reference contact model (sim.contact =
-    "reference"); every rate is measured `repeats` times, the models alternating, and the best kept.
+    "reference"); every rate is measured `repeats` times, the models alternating, and the best kept. Beside the
+    wall-clock rates, the CPU time of this process per simulated step (all threads) of the same calls: on a
+    machine that other jobs share it moves far less than wall time, and cpu_ratio / cpu_speedup_vs_reference
+    are the same comparisons in CPU time.
     """
     check_batch(n, seconds)
     w = _workers(workers)
@@ -72,14 +75,22 @@ def bench_evaluate(n: int = 91, seconds: float = 10.0, workers: int = 0, engine:
     targets = [ev.plan(x).q_target for x in xs]
     wall: dict[str, float] = {}
     raw: dict[str, float] = {}
+    cpu: dict[str, float] = {}  # CPU us per step, end to end ("") and raw ("raw")
     failed = 0
     bare = 0.0
+
+    def best_cpu(key: str, t_cpu: float) -> None:
+        cpu[key] = min(cpu.get(key, math.inf), 1e6 * t_cpu / steps)
+
     for _ in range(max(1, repeats)):
         for tag, e in runs.items():
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             res = e.evaluate(xs, n_workers=w)
             wall[tag] = min(wall.get(tag, math.inf), time.perf_counter() - t0)
+            best_cpu(tag, time.process_time() - c0)
+            c0 = time.process_time()
             raw[tag] = max(raw.get(tag, 0.0), e.backend.raw_step_rate(targets, w))
+            best_cpu(tag + "raw", time.process_time() - c0)
             if not tag:
                 failed = sum(r.metrics.status != "ok" for r in res)
         bare = max(bare, ev.backend.raw_step_rate(targets, w, with_sensors=False))
@@ -88,11 +99,15 @@ def bench_evaluate(n: int = 91, seconds: float = 10.0, workers: int = 0, engine:
         "engine": engine, "workers": w, "n_evals": n, "sim_seconds_each": seconds, "contact": ev.cfg.sim.contact,
         "wall_s": wall[""], "evals_per_s": n / wall[""], "end_to_end_steps_per_s": e2e, "raw_steps_per_s": raw[""],
         "ratio": e2e / raw[""], "sensorless_steps_per_s": bare, "sensor_cost_share": 1 - raw[""] / bare,
-        "failed": failed, "repeats": max(1, repeats)}
+        "failed": failed, "repeats": max(1, repeats), "end_to_end_cpu_us_per_step": cpu[""],
+        "raw_cpu_us_per_step": cpu["raw"], "cpu_ratio": cpu["raw"] / cpu[""], "loadavg_1min": os.getloadavg()[0]}
     if "reference_" in runs:
         ref_e2e = steps / wall["reference_"]
         out.update({"reference_raw_steps_per_s": raw["reference_"], "speedup_vs_reference": raw[""] / raw["reference_"],
-                    "reference_end_to_end_steps_per_s": ref_e2e, "end_to_end_speedup_vs_reference": e2e / ref_e2e})
+                    "reference_end_to_end_steps_per_s": ref_e2e, "end_to_end_speedup_vs_reference": e2e / ref_e2e,
+                    "reference_raw_cpu_us_per_step": cpu["reference_raw"],
+                    "cpu_speedup_vs_reference": cpu["reference_raw"] / cpu["raw"],
+                    "reference_end_to_end_cpu_us_per_step": cpu["reference_"]})
     return out
 
 
