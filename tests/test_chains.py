@@ -301,3 +301,28 @@ def test_generated_gaits_keep_their_legs_on_the_ground(n_legs: int, name: str):
         x = lo + rng.random(lo.size) * (hi - lo)
         x[-1] = (lo if end == 0 else hi)[-1]
         assert _stance_count(pat, x).min() >= pat.min_stance
+
+
+def test_legs_that_differ_evaluate_and_export_mcap_but_not_a_trajectory_file(tmp_path: Path):
+    """A robot whose legs have 3 and 4 joints: evaluated and exported to MCAP; the trajectory file format has one
+    joints_per_leg, so export-trajectory refuses it in one line and writes nothing."""
+    text = "\n".join(['name = "mixed"', 'body = "body_quad"', "[stance]", "foot_reach_m = 0.25", "height_m = 0.2"]
+                     + [line for name, xyz, yaw, extra in (
+                         ("a", "[0.15, 0.12, 0.0]", 45.0, ""),
+                         ("b", "[0.15, -0.12, 0.0]", -45.0, '"cybergear_pivot@roll", "link_60", '),
+                         ("c", "[-0.15, 0.0, 0.0]", 180.0, ""))
+                        for line in ("[[legs]]", f'name = "{name}"', f"mount_xyz_m = {xyz}", f"mount_yaw_deg = {yaw}",
+                                     'chain = ["cybergear_twister", "link_60", "cybergear_pivot", "link_250", '
+                                     f'{extra}"cybergear_pivot", "link_300", "foot_rubber"]')])
+    robot = tmp_path / "mixed.toml"
+    robot.write_text(text + "\n")
+    assert [len(leg.joint_ids) for leg in build_robot(str(robot)).legs] == [3, 4, 3]
+    walk = ("--robot", robot, "--gait", "wave", "--set", "L=0.1,V=0.1,H=0.1", "--max-walk-s", "1")
+    out = _evaluate(*walk)
+    assert out["status"] == "ok" and out["ik_error_m"] < 1e-4  # type: ignore[operator]
+    res = cli("export-mcap", *walk, "-o", tmp_path / "m.mcap")
+    assert res.code == 0, res.err
+    assert (tmp_path / "m.mcap").stat().st_size > 10_000
+    assert_user_error(cli("export-trajectory", *walk, "-o", tmp_path / "t.json"), "3 or 4 joints",
+                      "same number on every leg")
+    assert not (tmp_path / "t.json").exists()

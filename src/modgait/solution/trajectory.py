@@ -76,6 +76,11 @@ def build_trajectory(ev: Evaluator, x: NDArray[np.float64], rate_hz: float, metr
     if missing:
         raise UserError(f"solution metrics lack {', '.join(missing)}; re-evaluate the solution")
     robot, cfg = ev.robot, ev.cfg
+    per_leg = sorted({len(leg.joint_ids) for leg in robot.legs})
+    if len(per_leg) > 1:  # the file format has one joints_per_leg (core/trajectory_file.py)
+        raise UserError(f"export-trajectory: the legs of {robot.name} have {' or '.join(map(str, per_leg))} joints; "
+                        "a trajectory file (modgait-trajectory/1) needs the same number on every leg: evaluate, "
+                        "render or export-mcap it instead")
     p = decode(x, robot.n_legs)
     tm = timing(p)
     tl = Timeline.of(ev.schedule(x))
