@@ -58,6 +58,7 @@ def test_pick_and_regress_cli(cmp_dir):
     run = cmp_dir / "proposed"
     with RunStore(run) as st:
         par = st.pareto()
+        n_feasible = st.n_feasible()
     for args, req in ((["--prefer", "speed"], PickRequest(prefer="speed")),
                       (["--weights", "1,1,2"], PickRequest(weights=(1, 1, 2))),
                       ([], PickRequest())):
@@ -67,7 +68,7 @@ def test_pick_and_regress_cli(cmp_dir):
     out = invoke("pick", run, "--prefer", "knee")
     assert "eval_id" in out
     r = json.loads(invoke("regress", run, "--all-feasible", "--json"))
-    assert r["n"] == 16 and any("small sample" in w for w in r["warnings"])
+    assert r["n"] == n_feasible and any("small sample" in w for w in r["warnings"])
     assert (run / "regression_all.csv").is_file()
 
 

@@ -83,3 +83,21 @@ def test_collinear_warning_and_constant_dropped():
     assert "collinear" in msgs and "variance inflation" in msgs and "L1" in msgs
     assert "constant over the sample, dropped: V4" in msgs
     assert "V4" not in set(res.table["variable"])
+
+
+def test_covariates_enter_as_their_own_group():
+    """A recorded metric (the stance slip) as an extra regressor: its effect is found, the paper's groups stay."""
+    from modgait.analysis.regression import COVARIATES
+    from modgait.core.errors import UserError
+
+    df, rng = _design(300)
+    df["stance_slip_m_s"] = rng.uniform(0.002, 0.02, len(df))
+    df["load"] = 1.0 + 0.4 * df["H"] + 30.0 * df["stance_slip_m_s"] + rng.normal(0, 0.01, len(df))
+    res = regress_load(df, covariates=("stance_slip_m_s",))
+    t = res.table.set_index("variable")
+    assert t.loc["stance_slip_m_s", "group"] == COVARIATES and res.k == 11
+    assert abs(t.loc["stance_slip_m_s", "B"] - 30.0) < 4 * t.loc["stance_slip_m_s", "se"]
+    assert list(res.groups["group"]) == [*GROUPS, COVARIATES]
+    assert "stance_slip_m_s" not in regress_load(df).table["variable"].tolist()  # the paper's model by default
+    with pytest.raises(UserError, match="--covariates"):
+        regress_load(df, covariates=("nope",))

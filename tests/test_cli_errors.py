@@ -65,5 +65,21 @@ def test_evaluate_json_keys():
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
     for key in ("speed", "stability", "load", "peak_load", "max_torque_nm", "torque_violation", "fell", "success",
-                "distance_x_m", "distance_y_m", "duration_s", "status", "clamped_targets"):
+                "distance_x_m", "distance_y_m", "duration_s", "status", "clamped_targets", "max_torque_startup_nm",
+                "startup_slip_m", "leg_contact_share", "stance_slip_m_s", "fall_violation"):
         assert key in out
+    assert out["max_torque_nm"] >= out["max_torque_startup_nm"] > 0
+    assert out["torque_violation"] == pytest.approx(out["max_torque_nm"] / 12.0 - 1.0)
+
+
+def test_sim_cycles_must_be_whole(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[sim]\ncycles = 1.5\n")
+    assert_user_error(run("evaluate", "--config", str(cfg)), "sim.cycles", "whole")
+
+
+def test_allow_falls_flag_turns_the_fall_constraint_off():
+    from modgait.cli.options import ProblemOptions, problem_from_options
+
+    assert problem_from_options(ProblemOptions()).objectives.fall_constraint
+    assert not problem_from_options(ProblemOptions(allow_falls=True)).objectives.fall_constraint

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.stats import spearmanr
 
-from tests.test_engines_smoke import ROBOTS, hand_load, standing
+from tests.test_engines_smoke import ROBOTS, hand_load_with_grf, standing
 
 AGREEMENT = Path(__file__).resolve().parents[1] / "benchmarks" / "engine_agreement.py"
 
@@ -22,7 +22,7 @@ def test_standing_engines_agree(robot):
     assert pb.metrics.load == pytest.approx(mj.metrics.load, rel=0.05)
     for e in (mj, pb):
         assert abs(e.metrics.stability - 1.0) < 0.05
-        assert e.metrics.load == pytest.approx(hand_load(ev.robot), rel=0.05)
+        assert e.metrics.load == pytest.approx(hand_load_with_grf(ev.robot, e.trace), rel=0.01)
     # same initial pose and PD law: the standing postures agree to a few millimetres
     assert np.abs(mj.trace.com[-1] - pb.trace.com[-1]).max() < 0.003
     assert np.abs(mj.trace.foot_pos[-1] - pb.trace.foot_pos[-1]).max() < 0.003

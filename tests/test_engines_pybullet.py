@@ -74,10 +74,10 @@ def test_engine_sees_the_multibody_masses(sim, ev):
 
 def test_forward_kinematics_matches_engine_link_states(sim, ev):
     _, plans = _random_targets(ev, 1)
-    target = plans[0].q_target[:200]
-    sim._reset(True)
-    tr = sim._run(target, 0)
-    pos, quat = sim.link_frames()  # engine's link frames after the last step
+    target = plans[0].q_target[:201]
+    tr = sim._run(target, 0)  # its last sample is the state after 200 steps (the Trace convention) ...
+    sim._run(target[:200], 0)
+    pos, quat = sim.link_frames()  # ... which is the engine's state after a run of 200 steps
     fk_pos, fk_quat = sim.kin.poses(tr.base_pos[-1:], tr.base_quat[-1:], tr.q[-1:])
     body = list(ev.robot.joint_body)
     assert np.allclose(fk_pos[0, body], pos, atol=1e-9)

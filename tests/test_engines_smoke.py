@@ -18,10 +18,24 @@ SHORT = {"settle_s": 0.3, "ramp_s": 0.3, "max_walk_s": 1.0}
 
 
 def hand_load(robot) -> float:
-    """sum_j |F_j| / W with vertical foot forces: 3 W - g sum_j m_subtree(j), over W."""
+    """sum_j |F_j| / W with vertical foot forces: 3 W - g sum_j m_subtree(j), over W.
+
+    Standing, the joint above a subtree carries its leg's ground reaction less the subtree's weight; with
+    vertical ground reactions that is GRF_leg - m_subtree g whatever the load distribution between the legs.
+    """
     per_leg = len(robot.joint_body) // robot.n_legs
     subtree = sum(robot.subtree_mass_kg(b) for b in robot.joint_body)
     return (per_leg * robot.total_mass_kg - subtree) / robot.total_mass_kg
+
+
+def hand_load_with_grf(robot, tr) -> float:
+    """sum_j |F_j| / W from the measured ground reactions (with their horizontal, friction part), mean over the
+    window: joint j of leg i carries F_j = f_i - m_subtree(j) g (f_i: the force of foot i on the terrain)."""
+    w = tr.window()
+    leg = [j.leg - 1 for j in robot.joints]
+    m_sub = np.array([robot.subtree_mass_kg(b) for b in robot.joint_body])
+    f = tr.foot_force[w][:, leg, :] - m_sub[None, :, None] * tr.gravity[None, None, :]
+    return float(np.linalg.norm(f, axis=-1).sum(-1).mean() / robot.weight_n())
 
 
 @cache
@@ -72,8 +86,13 @@ def test_standing_statics_and_hand_load(engine, robot):
     tr, rb, m = e.trace, ev.robot, e.metrics
     assert m.status == "ok" and not m.fell, m.message
     assert abs(m.stability - 1.0) < 0.05
-    assert m.load == pytest.approx(hand_load(rb), rel=0.05)
     w = tr.window()
+    # the vertical components equal the hand statics; the whole magnitude adds the splayed legs' friction
+    # (3 % for the presets), and equals the hand value computed with the measured ground reactions
+    vertical = np.abs(tr.joint_force_world()[w][..., 2]).sum(-1).mean() / rb.weight_n()
+    assert vertical == pytest.approx(hand_load(rb), rel=0.01)
+    assert m.load == pytest.approx(hand_load_with_grf(rb, tr), rel=0.01)
+    assert m.load > 1.02 * hand_load(rb)
     # the legs carry the base: vertical force through each leg's first joint, summed over legs
     first = [leg.joint_ids[0] for leg in rb.legs]
     fz = -tr.joint_force_world()[w][:, first, 2].sum(axis=1).mean()

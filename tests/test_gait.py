@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from modgait.core.errors import UserError
-from modgait.gait.generator import foot_offsets, in_swing, leg_phase, timing
+from modgait.gait.cycle import foot_offsets, in_swing, leg_phase, timing
 from modgait.gait.ik import base_to_leg, leg_fk, leg_ik, robot_ik, standing_pose
 from modgait.gait.params import GaitBounds, decode, duty_bounds, parse_params, vector_bounds
 from modgait.gait.patterns import PATTERNS, get_pattern
@@ -118,3 +118,59 @@ def test_parse_params_scalars_lists_and_errors(tmp_path):
         parse_params(4, base, None, f)
     with pytest.raises(UserError, match="unknown variable"):
         parse_params(4, base, "Q=1")
+
+
+def _schedule(pattern_name: str, x: np.ndarray, cycles: float = 2.0, max_walk_s: float = 20.0):
+    from modgait.gait.generator import make_schedule
+
+    pat = PATTERNS[pattern_name]
+    return make_schedule(decode(x, pat.n_legs), pat, 1 / 240, cycles, max_walk_s, 0.5, 0.5, 2.0)
+
+
+def test_window_is_whole_cycles():
+    from modgait.gait.generator import window_cycles
+
+    assert window_cycles(14.8, 2.0, 20.0) == 1 and window_cycles(4.0, 2.0, 20.0) == 2
+    assert window_cycles(25.0, 2.0, 20.0) == 0 and window_cycles(10.0, 8.0, 20.0) == 2
+    assert window_cycles(5.0, 2.0, 10.0) == 2  # exactly fitting cycles fit
+    pat = PATTERNS["trot"]
+    x = parse_params(4, np.zeros(10), "L=0.2,V=0.03,H=0.2,beta=0.55")
+    s = _schedule("trot", x)
+    t = timing(decode(x, 4)).period_s
+    assert s.cycles == 1 and s.walk_s == pytest.approx(t) and abs(s.n_walk * s.dt - t) <= s.dt / 2
+    assert s.n_steps == s.walk_start + s.n_walk + 1  # the closing sample
+    slow = _schedule("trot", parse_params(4, np.zeros(10), "L=0.3,V=0.01,H=0.2,beta=0.55"))
+    assert slow.cycles == 0 and slow.walk_s == 20.0  # not one cycle fits: part of one (infeasible)
+    assert pat.n_legs == 4
+
+
+@pytest.mark.parametrize("name", ["trot", "tripod", "tetrapod", "wave"])
+def test_start_up_moves_no_foot_on_the_ground(name):
+    """Planned foot paths of the start-up: a foot on the ground (no lift) stays where it is; every leg reaches
+    its gait position, and the plan joins the gait continuously at walk_start."""
+    from modgait.gait.cycle import foot_offsets
+    from modgait.gait.timeline import targets_at
+
+    pat = PATTERNS[name]
+    robot = build_robot("quadruped" if pat.n_legs == 4 else "hexapod")
+    lo, hi = vector_bounds(GaitBounds(), pat)
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        x = lo + rng.random(lo.size) * (hi - lo)
+        p = decode(x, pat.n_legs)
+        sched = _schedule(name, x)
+        tl = sched.timeline()
+        t = np.arange(sched.n_settle, sched.walk_start + 1) * sched.dt
+        gait, _ = foot_offsets(t - tl.walk_start_s, p, pat)
+        off = tl.startup.offsets(t - tl.startup_start_s, gait)
+        grounded = off[..., 2] <= 1e-12
+        for leg in range(pat.n_legs):
+            g = grounded[:, leg]
+            moved = np.linalg.norm(np.diff(off[:, leg, :2], axis=0), axis=-1)
+            assert moved[g[1:] & g[:-1]].max(initial=0.0) < 1e-12, (name, leg)
+        first, _ = foot_offsets(np.zeros(1), p, pat)
+        assert np.abs(off[-1] - first[0]).max() < 1e-9  # at walk_start the feet are where the gait has them
+        assert (~grounded).any(axis=0).all()  # every leg stepped (lifted)
+        q, _ = targets_at(robot, pat, p, np.arange(sched.n_steps) * sched.dt, tl)
+        for k in (sched.n_settle, sched.walk_start):  # the targets join the standing pose and the gait
+            assert np.abs(q[k] - q[k - 1]).max() < 0.01, (name, k)

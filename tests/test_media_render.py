@@ -102,3 +102,25 @@ def test_slope_camera_up_is_against_gravity() -> None:
     e1, e2, up = camera_basis(g)
     assert np.allclose(up, -g / np.linalg.norm(g)) and np.allclose(e2, [0, 1, 0])
     assert abs(e1 @ up) < 1e-12 and e1[0] > 0 and e1[2] < 0  # level heading dips under the uphill ground
+
+
+def test_render_scores_the_stored_window_whatever_the_video_length(tmp_path: Path) -> None:
+    """--seconds shorter or longer than the evaluation: the metrics are the evaluated window's, beside the stored."""
+    import mujoco
+
+    from modgait.solution.render import render_solution
+    from modgait.solution.source import SolutionSource, summary_metrics
+
+    if mujoco.GLContext.__module__ not in ("mujoco.egl", "mujoco.osmesa"):
+        pytest.skip(f"mujoco was imported with {mujoco.GLContext.__module__} before modgait.sim chose a headless GL")
+    cfg = ProblemConfig.model_validate({"sim": {"settle_s": 0.1, "startup_hold_s": 0.1, "max_walk_s": 2.0}})
+    ev = Evaluator(cfg)
+    x = ev.default_x().copy()
+    x[:6], x[6:12] = 0.1, 0.15  # T = 1.4 s: one whole cycle in the 2 s window
+    stored = ev.evaluate(x[None])[0].metrics.to_dict()
+    src = SolutionSource(cfg, x, stored, {"kind": "run", "run": "r", "eval_id": 3})
+    sched = ev.schedule(x)
+    for seconds in (0.5, sched.n_steps * cfg.sim.dt + 1.0):
+        res = render_solution(src, tmp_path / "g.gif", seconds, fps=4, size="32x24", overlay=False)
+        assert res["metrics"] == summary_metrics(stored) == res["stored"], seconds
+        assert res["scored_window_s"] == pytest.approx(stored["duration_s"])

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from modgait.core.trajectory_file import load_trajectory
-from modgait.gait.timeline import Timeline, targets_at
+from modgait.gait.timeline import targets_at
 from modgait.problem.config import ProblemConfig
 from modgait.problem.evaluator import cached_evaluator
 from modgait.solution.source import resolve_solution
@@ -30,7 +30,7 @@ def test_targets_at_control_rate_are_the_plan() -> None:
     from modgait.gait.params import decode
 
     t = np.arange(plan.q_target.shape[0]) * cfg.sim.dt
-    q, clamped = targets_at(ev.robot, ev.pattern, decode(src.x, 6), t, Timeline.of(plan.schedule))
+    q, clamped = targets_at(ev.robot, ev.pattern, decode(src.x, 6), t, plan.schedule.timeline())
     assert np.abs(q - plan.q_target).max() < 1e-12
     assert int(clamped.sum()) == plan.clamped
 
@@ -54,7 +54,10 @@ def test_export_replays_within_2_percent(tmp_path: Path, rate: float, ext: str) 
     assert traj.objectives == pytest.approx({"speed": m.speed, "stability": m.stability, "load": m.load})
     assert traj.constraint["torque_violation"] == pytest.approx(m.torque_violation)
     assert traj.fell == m.fell and traj.success == m.success
-    assert traj.extra["walk_start_s"] == pytest.approx(0.6) and traj.extra["problem"]["sim"]["settle_s"] == 0.3
+    tl = plan.schedule.timeline()
+    assert traj.extra["walk_start_s"] == pytest.approx(plan.schedule.walk_start * cfg.sim.dt)
+    assert traj.extra["startup_start_s"] == pytest.approx(tl.startup_start_s) and traj.extra["settle_s"] == 0.3
+    assert traj.extra["problem"]["sim"]["settle_s"] == 0.3
     assert traj.t_s[-1] >= traj.extra["walk_start_s"] + 2 * traj.period_s - 1e-9
     # at the control rate the file holds the evaluated targets
     if rate == cfg.sim.control_hz:

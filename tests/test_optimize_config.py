@@ -39,7 +39,9 @@ def test_operators_follow_config() -> None:
     assert algo.mating.crossover.eta.value == 15 and algo.mating.crossover.prob.value == 1.0
     assert algo.mating.mutation.eta.value == 10 and algo.mating.mutation.prob_var.value == 0.2
     prob = GaitProblem(OptimizeConfig(), np.zeros(14), np.ones(14))
-    assert (prob.n_var, prob.n_obj, prob.n_ieq_constr) == (14, 3, 2)  # torque, whole cycles
+    assert (prob.n_var, prob.n_obj, prob.n_ieq_constr) == (14, 3, 3)  # torque, whole cycles, falling
+    allowed = OptimizeConfig(problem={"objectives": {"fall_constraint": False}})  # --allow-falls
+    assert GaitProblem(allowed, np.zeros(14), np.ones(14)).n_ieq_constr == 2
 
 
 @pytest.mark.parametrize(("kw", "fragment"), [

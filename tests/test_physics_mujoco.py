@@ -8,15 +8,10 @@ import pytest
 from modgait.problem.config import build_problem, read_config
 from modgait.problem.evaluator import Evaluator, evaluate_single
 from tests.conftest import problem
+from tests.test_engines_smoke import hand_load, hand_load_with_grf
 
 G = 9.81
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
-
-
-def hand_load(robot) -> float:
-    """sum_j |F_j| / W for vertical foot forces: each joint carries GRF_leg - weight below it, summed."""
-    subtree = sum(robot.subtree_mass_kg(b) for b in robot.joint_body)
-    return (len(robot.joint_body) // robot.n_legs * robot.total_mass_kg - subtree) / robot.total_mass_kg
 
 
 @pytest.mark.parametrize("fixture", ["hexapod_flat", "quadruped_flat"])
@@ -32,7 +27,9 @@ def test_standing_statics(fixture, request):
     assert fz == pytest.approx(carried, rel=0.05)
     grf = np.abs(tr.foot_force[tr.window()][:, :, 2].sum(axis=1)).mean()
     assert grf == pytest.approx(robot.weight_n(), rel=0.02)
-    assert e.metrics.load == pytest.approx(hand_load(robot), rel=0.05)
+    vertical = np.abs(tr.joint_force_world()[tr.window()][..., 2]).sum(-1).mean() / robot.weight_n()
+    assert vertical == pytest.approx(hand_load(robot), rel=0.01)  # 1.4303 W for the presets
+    assert e.metrics.load == pytest.approx(hand_load_with_grf(robot, tr), rel=0.01)  # 1.477 W measured
 
 
 def test_default_tripod_walks_and_torque_limit_violates(hexapod_flat):
@@ -108,6 +105,7 @@ def test_run_targets_of_a_plan_is_its_evaluation(hexapod_flat):
     ev = Evaluator(problem(sim={"max_walk_s": 1.0}))
     x = ev.default_x()
     plan = ev.plan(x)
-    e = ev.run_targets(plan.q_target, plan.schedule.walk_start, plan.timing.period_s, plan.clamped, keep_trace=True)
+    e = ev.run_targets(plan.q_target, plan.schedule.walk_start, plan.timing.period_s, plan.clamped, keep_trace=True,
+                       startup_start=plan.schedule.n_settle)
     assert e.metrics == ev.evaluate(x[None])[0].metrics
     assert e.trace is not None and e.trace.n_steps == plan.q_target.shape[0] and np.isnan(e.x).all()

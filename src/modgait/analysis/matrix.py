@@ -92,7 +92,8 @@ def cell_summary(pareto: pd.DataFrame) -> dict[str, Any]:
     n = int(len(pareto))
     if n == 0:
         return {"n_pareto": 0, "n_success": 0, "success_fraction": 0.0, "success": False, "best_speed": None,
-                "best_stability": None, "best_speed_success": None, "mean_load": None, "speed_m_s": None}
+                "best_stability": None, "best_speed_success": None, "mean_load": None, "speed_m_s": None,
+                "n_fell": 0}
     ok = pareto["success"].astype(bool).to_numpy()
     sp = pareto["speed"].to_numpy(float)
     st = pareto["stability"].to_numpy(float)
@@ -105,6 +106,8 @@ def cell_summary(pareto: pd.DataFrame) -> dict[str, Any]:
         "best_stability_success": float(st[ok].max()) if ok.any() else None,
         "mean_load": float(pareto["load"].mean()),
         "speed_m_s": float(fastest["distance_x_m"]) / dur if dur and np.isfinite(dur) and dur > 0 else None,
+        "n_fell": int(pareto["fell"].astype(bool).sum()) if "fell" in pareto else 0,  # > 0 only with --allow-falls
+        "mean_stance_slip_m_s": float(pareto["stance_slip_m_s"].mean()) if "stance_slip_m_s" in pareto else None,
     }
 
 
@@ -174,18 +177,21 @@ def success_markdown(manifest: dict[str, Any]) -> str:
     lines.append("✓: success (at least one Pareto-optimal gait succeeds), blank: failure, -: not run.")
     lines.append("")
     lines.append("| cell | success | successful Pareto fraction | best speed | best stability | "
-                 "best speed (successful) | mean load | n Pareto | wall (s) |")
-    lines.append("|---|:-:|--:|--:|--:|--:|--:|--:|--:|")
+                 "best speed (successful) | mean load | n Pareto | fell | wall (s) |")
+    lines.append("|---|:-:|--:|--:|--:|--:|--:|--:|--:|--:|")
     for key, e in _sorted_cells(manifest):
         if e.get("status") != "done":
-            lines.append(f"| {key} | {NOT_RUN} | | | | | | | |")
+            lines.append(f"| {key} | {NOT_RUN} | | | | | | | | |")
             continue
         r = e.get("result", {})
         lines.append(
             f"| {key} | {CHECK if r.get('success') else ''} | {r.get('n_success', 0)}/{r.get('n_pareto', 0)} "
             f"({100 * (r.get('success_fraction') or 0):.0f} %) | {_f(r.get('best_speed'))} | "
             f"{_f(r.get('best_stability'))} | {_f(r.get('best_speed_success'))} | {_f(r.get('mean_load'))} | "
-            f"{r.get('n_pareto', 0)} | {e.get('wall_s', 0):.0f} |")
+            f"{r.get('n_pareto', 0)} | {r.get('n_fell', 0)} | {e.get('wall_s', 0):.0f} |")
+    lines.append("")
+    lines.append("fell: Pareto gaits that fell (only with --allow-falls, the paper's setup; by default a fall is "
+                 "infeasible).")
     return "\n".join(lines) + "\n"
 
 

@@ -217,7 +217,8 @@ def pick_from_run(run: object, req: PickRequest, eval_id: int | None = None,
         in_pareto = True
     params = {k: float(row[k]) for k in data.variables}
     metric_keys = ("speed", "stability", "load", "peak_load", "max_connector_force_n", "max_bending_moment_nm",
-                   "max_torque_nm", "torque_violation", "distance_x_m", "distance_y_m", "duration_s", "success",
+                   "max_torque_nm", "max_torque_startup_nm", "torque_violation", "startup_slip_m",
+                   "stance_slip_m_s", "leg_contact_share", "distance_x_m", "distance_y_m", "duration_s", "success",
                    "fell", "feasible", "status", "generation")
     metrics = {}
     for k in metric_keys:

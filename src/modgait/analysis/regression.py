@@ -23,12 +23,14 @@ import pandas as pd
 
 from modgait.analysis import runs
 from modgait.core.atomic import atomic_write_text
+from modgait.core.errors import UserError
 
 MIN_OBS_PER_REGRESSOR = 5
 COND_LIMIT = 30.0
 VIF_LIMIT = 10.0
 ALPHA = 0.05
 GROUPS = ("beta & H", "L_1..L_n", "V_1..V_n")
+COVARIATES = "covariates"  # the group of recorded metrics added as regressors (e.g. stance_slip_m_s)
 
 
 def leg_count(df: pd.DataFrame) -> int:
@@ -36,11 +38,12 @@ def leg_count(df: pd.DataFrame) -> int:
     return sum(1 for c in df.columns if re.fullmatch(r"L\d+", str(c)))
 
 
-def regressors(n_legs: int) -> list[tuple[str, str]]:
-    """(column, group) of the explanatory variables in the paper's order."""
+def regressors(n_legs: int, covariates: tuple[str, ...] = ()) -> list[tuple[str, str]]:
+    """(column, group) of the explanatory variables in the paper's order, then the covariates."""
     out = [("beta", GROUPS[0]), ("H", GROUPS[0])]
     out += [(f"L{i + 1}", GROUPS[1]) for i in range(n_legs)]
     out += [(f"V{i + 1}", GROUPS[2]) for i in range(n_legs)]
+    out += [(c, COVARIATES) for c in covariates]
     return out
 
 
@@ -103,12 +106,20 @@ def vif(z: np.ndarray) -> np.ndarray:
 
 
 def regress_load(df: pd.DataFrame, target: str = "load", sample: str = "pareto",
-                 n_legs: int | None = None) -> RegressionResult:
-    """OLS of `target` on beta, H, L_i, V_i over the rows of `df` (see the module docstring)."""
+                 n_legs: int | None = None, covariates: tuple[str, ...] = ()) -> RegressionResult:
+    """OLS of `target` on beta, H, L_i, V_i (and `covariates`, recorded columns) over the rows of `df`.
+
+    See the module docstring. A covariate such as stance_slip_m_s asks how much of the load the gait
+    parameters explain beyond what the stance feet's slip does.
+    """
     import statsmodels.api as sm  # deferred: statsmodels takes seconds to import
 
+    missing = [c for c in covariates if c not in df.columns]
+    if missing:
+        raise UserError(f"--covariates: {', '.join(missing)} not recorded in the run; use recorded columns such "
+                        "as stance_slip_m_s, leg_contact_share, startup_slip_m")
     n_legs = leg_count(df) if n_legs is None else n_legs
-    spec = [(c, g) for c, g in regressors(n_legs) if c in df.columns]
+    spec = [(c, g) for c, g in regressors(n_legs, covariates) if c in df.columns]
     warns: list[str] = []
     d = df[[target] + [c for c, _ in spec]].apply(pd.to_numeric, errors="coerce").dropna()
     if len(d) < len(df):
@@ -159,7 +170,7 @@ def regress_load(df: pd.DataFrame, target: str = "load", sample: str = "pareto",
     })
     table["significant"] = table["p"] < ALPHA
     grows = []
-    for g in GROUPS:
+    for g in GROUPS + ((COVARIATES,) if covariates else ()):
         idx = [i for i, (_, gg) in enumerate(spec) if gg == g]
         if not idx or n - k - 1 < 1:
             grows.append({"group": g, "F": np.nan, "p": np.nan})
@@ -190,11 +201,12 @@ def write_csv(res: RegressionResult, path: Any) -> None:
     atomic_write_text(Path(path), out.to_csv(index=False))
 
 
-def regress_run(run: Any, all_feasible: bool = False, csv: Any = None) -> tuple[RegressionResult, Any]:
+def regress_run(run: Any, all_feasible: bool = False, csv: Any = None,
+                covariates: tuple[str, ...] = ()) -> tuple[RegressionResult, Any]:
     """Regress a run's Pareto set (or all feasible evaluations); write the CSV (default RUN/regression.csv)."""
     data = runs.load_run(run)
     df = runs.all_feasible(run) if all_feasible else data.pareto
-    res = regress_load(df, sample="all feasible" if all_feasible else "pareto")
+    res = regress_load(df, sample="all feasible" if all_feasible else "pareto", covariates=covariates)
     if not data.complete:
         res.warnings.append("the run is not complete (interrupted): this is the Pareto set so far")
     path = Path(csv) if csv is not None else data.run_dir / ("regression_all.csv" if all_feasible else "regression.csv")

@@ -32,7 +32,8 @@ from modgait.solution.curves import solution_curves
 
 METRIC_KEYS: tuple[str, ...] = (
     "speed", "stability", "load", "peak_load", "max_connector_force_n", "max_bending_moment_nm", "max_torque_nm",
-    "torque_violation", "distance_x_m", "distance_y_m", "duration_s", "success", "fell", "clamped_targets",
+    "torque_violation", "max_torque_startup_nm", "startup_slip_m", "stance_slip_m_s", "leg_contact_share",
+    "distance_x_m", "distance_y_m", "duration_s", "success", "fell", "clamped_targets",
 )
 
 

@@ -15,7 +15,10 @@ if TYPE_CHECKING:
 _ROWS = [
     ("speed", "f_speed (normalised)"), ("stability", "f_stability"), ("load", "f_load (x W)"),
     ("peak_load", "peak load p99 (x W)"), ("max_torque_nm", "max demanded torque (N m)"),
-    ("torque_violation", "torque constraint g (<= 0 ok)"), ("distance_x_m", "distance x (m)"),
+    ("max_torque_startup_nm", "... during the start-up (N m)"),
+    ("torque_violation", "torque constraint g (<= 0 ok)"), ("startup_slip_m", "start-up foot slide (m)"),
+    ("stance_slip_m_s", "stance slip (m/s)"), ("leg_contact_share", "shank on terrain (share)"),
+    ("distance_x_m", "distance x (m)"),
     ("distance_y_m", "drift y (m)"), ("duration_s", "walking window (s)"), ("max_connector_force_n",
      "max connector force p99 (N)"), ("max_bending_moment_nm", "max bending moment p99 (N m)"),
     ("clamped_targets", "clamped IK targets"), ("fell", "fell"), ("fell_reason", "why"), ("success", "success"),

@@ -12,6 +12,7 @@ from modgait.analysis.tables import print_compare, print_pick, print_regression
 from modgait.cli.app import app
 from modgait.cli.options import (
     NO_PROBLEM,
+    AllowFallsOpt,
     EngineOpt,
     JsonOpt,
     MaxWalkOpt,
@@ -38,7 +39,7 @@ def _runtime(runner: str | None, workers: int | None) -> dict[str, Any]:
 
 @app.command()
 @problem_options("config", "robot", "gait", "terrain", "slope_deg", "step_height_m", "engine", "max_walk_s",
-                 "min_cycles")
+                 "min_cycles", "allow_falls")
 def compare(
     problem: ProblemOptions = NO_PROBLEM, pop: PopOpt = None,
     generations: GenOpt = None, seed: SeedOpt = None,
@@ -73,7 +74,8 @@ def matrix(
     gaits: Annotated[str | None, typer.Option("--gaits", help="e.g. trot,wave,tetrapod,tripod")] = None,
     terrains: Annotated[str | None, typer.Option("--terrains", help="e.g. flat,slope,step")] = None,
     pop: PopOpt = None, generations: GenOpt = None, seed: SeedOpt = None, engine: EngineOpt = None,
-    max_walk_s: MaxWalkOpt = None, min_cycles: MinCyclesOpt = None, runner: RunnerOpt = None,
+    max_walk_s: MaxWalkOpt = None, min_cycles: MinCyclesOpt = None, allow_falls: AllowFallsOpt = None,
+    runner: RunnerOpt = None,
     workers: WorkersOpt = None,
     out: Annotated[Path, typer.Option("--out", help="matrix folder (manifest + one run per cell)")] = Path(
         "runs/matrix"),
@@ -90,7 +92,7 @@ def matrix(
     cells = mx.cells_for(leg_list, mx.parse_list(gaits, "gaits"), mx.parse_list(terrains, "terrains"))
     settings = {"pop_size": pop if pop is not None else 91, "generations": generations if generations is not None
                 else 10, "seed": seed if seed is not None else 1, "engine": engine or "mujoco",
-                "max_walk_s": max_walk_s, "min_cycles": min_cycles}
+                "max_walk_s": max_walk_s, "min_cycles": min_cycles, "allow_falls": bool(allow_falls)}
     log = (lambda s: None) if json_out else print
     manifest = experiment_matrix(cells, out, settings, _runtime(runner, workers),
                                     progress=not (quiet or json_out), log=log)
@@ -107,12 +109,15 @@ def regress(
     all_feasible: Annotated[bool, typer.Option("--all-feasible", help="all feasible evaluations, not the Pareto set")
                             ] = False,
     csv: Annotated[Path | None, typer.Option("--csv", help="CSV path (default RUN/regression[_all].csv)")] = None,
+    covariates: Annotated[str | None, typer.Option("--covariates", help="recorded columns added as regressors, "
+                                                   "e.g. stance_slip_m_s")] = None,
     json_out: JsonOpt = False,
 ) -> None:
     """OLS of load on beta, H, L_i, V_i (by the paper's three groups) over the Pareto set; table and CSV."""
     from modgait.analysis.regression import regress_run  # deferred: pandas
 
-    res, path = regress_run(run, all_feasible, csv)
+    cov = tuple(c.strip() for c in covariates.split(",") if c.strip()) if covariates else ()
+    res, path = regress_run(run, all_feasible, csv, cov)
     if json_out:
         print(json.dumps({**res.to_dict(), "csv": str(path)}))
         return

@@ -62,8 +62,10 @@ def render(
         return
     print(f"wrote {res['path']} ({res['frames']} frames, {res['width']}x{res['height']}, {res['fps']:g} fps, "
           f"{res['seconds']:.2f} s)")
-    if "metrics" in res:
-        print("  " + _objectives_line(res["metrics"]))
+    print(f"  re-simulated, over the evaluated {res['scored_window_s']:.2f} s window: "
+          + _objectives_line(res["metrics"]))
+    if "stored" in res:
+        print(f"  stored in the run, same window:{' ' * 11}" + _objectives_line(res["stored"]))
 
 
 @app.command("plot-gait")

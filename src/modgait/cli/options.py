@@ -29,13 +29,15 @@ TorqueOpt = Annotated[float | None, typer.Option("--torque-max-nm", help="torque
 MaxWalkOpt = Annotated[float | None, typer.Option("--max-walk-s", help="cap on simulated walking time (s)")]
 MinCyclesOpt = Annotated[float | None, typer.Option("--min-cycles", help="gait cycles the walking window must "
                                                     "cover for a feasible gait (default 1, 0 = off)")]
+AllowFallsOpt = Annotated[bool | None, typer.Option("--allow-falls", help="a gait that falls stays feasible (the "
+                                                   "paper's setup; default: falling is a constraint)")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="print one JSON object")]
 
 # The problem flags, in ProblemOptions' field order: the parameter name and its typer option.
 PROBLEM_FLAGS: dict[str, Any] = {
     "config": ConfigOpt, "robot": RobotOpt, "gait": GaitOpt, "phases": PhasesOpt, "terrain": TerrainOpt,
     "slope_deg": SlopeOpt, "step_height_m": StepOpt, "friction": FrictionOpt, "engine": EngineOpt,
-    "torque_max_nm": TorqueOpt, "max_walk_s": MaxWalkOpt, "min_cycles": MinCyclesOpt,
+    "torque_max_nm": TorqueOpt, "max_walk_s": MaxWalkOpt, "min_cycles": MinCyclesOpt, "allow_falls": AllowFallsOpt,
 }
 
 
@@ -55,6 +57,7 @@ class ProblemOptions:
     torque_max_nm: float | None = None
     max_walk_s: float | None = None
     min_cycles: float | None = None
+    allow_falls: bool | None = None
 
     def flags(self) -> list[str]:
         """The flags given, e.g. ['--robot', '--max-walk-s'] (in the order of the fields)."""
@@ -73,13 +76,14 @@ class ProblemOptions:
             "gait": {"pattern": self.gait, "phases": ph},
             "terrain": {"kind": self.terrain, "slope_deg": self.slope_deg, "step_height_m": self.step_height_m,
                         "friction": self.friction},
-            "objectives": {"torque_max_nm": self.torque_max_nm, "min_cycles": self.min_cycles},
+            "objectives": {"torque_max_nm": self.torque_max_nm, "min_cycles": self.min_cycles,
+                           "fall_constraint": False if self.allow_falls else None},
             "sim": {"max_walk_s": self.max_walk_s},
         }
 
 
 NO_PROBLEM = ProblemOptions()  # the placeholder default of a command's `problem` parameter
-MEDIA_FLAGS = tuple(n for n in PROBLEM_FLAGS if n != "min_cycles")  # render / plot-gait / export-trajectory
+MEDIA_FLAGS = tuple(n for n in PROBLEM_FLAGS if n not in ("min_cycles", "allow_falls"))  # render, plot, export
 
 
 def problem_options(*names: str) -> Callable[[Callable[..., None]], Callable[..., None]]:

@@ -22,7 +22,7 @@ def _workers(workers: int) -> int:
 
 def bench_problem(engine: str, seconds: float) -> ProblemConfig:
     """The benchmark workload: hexapod, tripod, flat, each gait simulated for `seconds` of walking."""
-    sim = SimSettings(cycles=20.0, max_walk_s=seconds, settle_s=0.0, ramp_s=0.25)
+    sim = SimSettings(cycles=20.0, max_walk_s=seconds, settle_s=0.0, startup_hold_s=0.25)
     return ProblemConfig(robot="hexapod", engine=engine, gait={"pattern": "tripod"}, sim=sim)  # type: ignore[arg-type]
 
 

@@ -1,92 +1,82 @@
-"""Gait timing and foot paths (docs/design.md): phase, stance/swing, smooth swing profile, joint targets."""
+"""An evaluation's time layout (settle, start-up, whole gait cycles) and its joint targets on the control grid."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from modgait.gait.ik import robot_ik, standing_pose
+from modgait.gait.cycle import Timing, foot_offsets, timing
 from modgait.gait.params import GaitParams
 from modgait.gait.patterns import Pattern
+from modgait.gait.startup import Startup, plan_startup
+from modgait.gait.timeline import Timeline, targets_at
 from modgait.robot.multibody import MultiBody
 
 
 @dataclass(frozen=True)
-class Timing:
-    """Cycle period and per-leg swing durations of one gait."""
-
-    period_s: float  # T = max_i t_sw,i / (1 - beta)
-    swing_s: NDArray[np.float64]  # t_sw,i = L_i / V_i
-    swing_frac: NDArray[np.float64]  # t_sw,i / T
-
-
-def timing(p: GaitParams) -> Timing:
-    """The common cycle period and per-leg swing times."""
-    t_sw = p.stride_m / p.swing_speed_m_s
-    period = float(t_sw.max() / (1.0 - p.duty))
-    return Timing(period, t_sw, t_sw / period)
-
-
-def leg_phase(t: NDArray[np.float64], period_s: float, phases: NDArray[np.float64]) -> NDArray[np.float64]:
-    """psi_i(t) = frac(t / T - phi_i), shape (T, n_legs)."""
-    return np.mod(t[:, None] / period_s - phases[None, :], 1.0)
-
-
-def in_swing(psi: NDArray[np.float64], swing_frac: NDArray[np.float64]) -> NDArray[np.bool_]:
-    """True where a leg swings: the last swing_frac of its cycle."""
-    return psi >= 1.0 - swing_frac[None, :]
-
-
-def foot_offsets(
-    t: NDArray[np.float64], p: GaitParams, pattern: Pattern
-) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-    """Foot displacement (T, n_legs, 3) from the nominal standing foot, in the base frame; swing mask.
-
-    Stance: the foot moves backward (-x) by L_i at constant speed. Swing: forward with a cycloid profile and
-    a lift (1 - cos) / 2 * H, both with zero velocity at lift-off and touch-down.
-    """
-    tm = timing(p)
-    psi = leg_phase(t, tm.period_s, np.asarray(pattern.phases))
-    s = tm.swing_frac[None, :]
-    L = p.stride_m[None, :]
-    swing = in_swing(psi, tm.swing_frac)
-    u = np.clip((psi - (1.0 - s)) / s, 0.0, 1.0)
-    stance_x = L / 2 - L * psi / (1.0 - s)
-    swing_x = -L / 2 + L * (u - np.sin(2 * np.pi * u) / (2 * np.pi))
-    swing_z = p.swing_height_m * (1.0 - np.cos(2 * np.pi * u)) / 2
-    off = np.zeros(psi.shape + (3,))
-    off[..., 0] = np.where(swing, swing_x, stance_x)
-    off[..., 2] = np.where(swing, swing_z, 0.0)
-    return off, swing
-
-
-@dataclass(frozen=True)
 class Schedule:
-    """Time layout of one evaluation: standing settle, ramp into the gait, then the walking window."""
+    """Time layout of one evaluation: standing settle, start-up into the gait, then the walking window.
+
+    The window holds `cycles` whole gait cycles (walk_s = cycles * T; with cycles = 0 no whole cycle fits and
+    the window is walk_s of part of one). Its samples are walk_start .. walk_start + n_walk - 1; one more
+    sample, the first instant after the window, closes it (displacements are taken to it).
+    """
 
     dt: float
     settle_s: float
-    ramp_s: float
+    startup: Startup
     walk_s: float
+    cycles: int
 
     @property
-    def n_steps(self) -> int:
-        """Control steps in the whole evaluation."""
-        return int(round((self.settle_s + self.ramp_s + self.walk_s) / self.dt))
+    def n_settle(self) -> int:
+        """Control steps of the settle."""
+        return int(round(self.settle_s / self.dt))
 
     @property
     def walk_start(self) -> int:
-        """Index of the first control step of the walking window."""
-        return int(round((self.settle_s + self.ramp_s) / self.dt))
+        """Index of the first control step of the walking window (the start-up ends on the control grid)."""
+        return self.n_settle + math.ceil(self.startup.duration_s / self.dt - 1e-9)
+
+    @property
+    def n_walk(self) -> int:
+        """Samples of the walking window."""
+        return int(round(self.walk_s / self.dt))
+
+    @property
+    def n_steps(self) -> int:
+        """Control steps in the whole evaluation (the window and the sample that closes it)."""
+        return self.walk_start + self.n_walk + 1
+
+    def with_walk(self, walk_s: float) -> Schedule:
+        """The same settle and start-up with a walk of walk_s (e.g. a longer video); cycles as scored."""
+        return Schedule(self.dt, self.settle_s, self.startup, walk_s, self.cycles)
+
+    def timeline(self) -> Timeline:
+        """The continuous-time layout of this schedule (rounded to its control steps)."""
+        return Timeline(self.n_settle * self.dt, self.walk_start * self.dt, self.n_walk * self.dt, self.cycles,
+                        self.startup)
 
 
-def make_schedule(p: GaitParams, dt: float, cycles: float, max_walk_s: float, settle_s: float,
-                  ramp_s: float) -> Schedule:
-    """Walk for `cycles` gait cycles, capped at `max_walk_s`."""
-    walk = min(cycles * timing(p).period_s, max_walk_s)
-    return Schedule(dt, settle_s, ramp_s, walk)
+def window_cycles(period_s: float, cycles: float, max_walk_s: float) -> int:
+    """Whole gait cycles in the window: `cycles`, or as many as fit `max_walk_s` (0 when not even one fits)."""
+    return int(min(math.floor(cycles + 1e-9), math.floor(max_walk_s / period_s + 1e-9)))
+
+
+def make_schedule(p: GaitParams, pattern: Pattern, dt: float, cycles: float, max_walk_s: float, settle_s: float,
+                  hold_s: float, step_max_s: float) -> Schedule:
+    """Settle, start up, then walk whole cycles: `cycles` of them, fewer if they do not fit `max_walk_s`.
+
+    When not even one cycle fits, the window is `max_walk_s` of part of a cycle (the whole-cycle constraint
+    makes such a gait infeasible).
+    """
+    period = timing(p).period_s
+    n = window_cycles(period, cycles, max_walk_s)
+    walk = n * period if n >= 1 else max_walk_s
+    return Schedule(dt, settle_s, plan_startup(p, pattern, hold_s, step_max_s), walk, max(n, 0))
 
 
 @dataclass(frozen=True)
@@ -100,23 +90,9 @@ class JointPlan:
     timing: Timing
 
 
-def plan_joints(robot: MultiBody, pattern: Pattern, p: GaitParams, sched: Schedule,
-                q_stand: NDArray[np.float64] | None = None) -> JointPlan:
-    """Joint targets: stand, blend into the gait's first foot positions, then walk."""
-    n_settle = int(round(sched.settle_s / sched.dt))
-    n_ramp = sched.walk_start - n_settle
-    n_walk = sched.n_steps - sched.walk_start
-    t_walk = np.arange(n_walk, dtype=np.float64) * sched.dt
-    off, swing = foot_offsets(t_walk, p, pattern)
-    stand_feet = np.array([leg.stand_foot_base for leg in robot.legs])
-    first, _ = foot_offsets(np.zeros(1), p, pattern)
-    w = np.arange(n_ramp) / max(n_ramp, 1)
-    w = (3 * w**2 - 2 * w**3)[:, None, None]  # smoothstep blend
-    feet = np.concatenate([
-        np.broadcast_to(stand_feet, (n_settle,) + stand_feet.shape),
-        stand_feet[None] + w * first,
-        stand_feet[None] + off,
-    ])
-    q, clamped = robot_ik(robot, feet)
-    q[:n_settle] = standing_pose(robot) if q_stand is None else q_stand
+def plan_joints(robot: MultiBody, pattern: Pattern, p: GaitParams, sched: Schedule) -> JointPlan:
+    """Joint targets on the control grid: stand, step into the gait, then walk (timeline.targets_at, sampled)."""
+    t = np.arange(sched.n_steps, dtype=np.float64) * sched.dt
+    q, clamped = targets_at(robot, pattern, p, t, sched.timeline())
+    _, swing = foot_offsets(np.arange(sched.n_walk, dtype=np.float64) * sched.dt, p, pattern)
     return JointPlan(q, swing, int(clamped.sum()), sched, timing(p))

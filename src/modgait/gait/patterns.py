@@ -9,7 +9,7 @@ from modgait.core.errors import UserError
 
 @dataclass(frozen=True)
 class Pattern:
-    """A gait pattern: lift-off phase of each leg (fraction of the cycle) and the paper's duty range."""
+    """A gait pattern: the touch-down phase of each leg (its stance begins; fraction of the cycle) and the duty range."""
 
     name: str
     phases: tuple[float, ...]

@@ -1,4 +1,4 @@
-"""Objectives and metrics from a Trace (pure numpy): speed, stability, load, torque constraint, success."""
+"""Objectives and metrics from a Trace (pure numpy): speed, stability, load, constraints, falls, slip, success."""
 
 from __future__ import annotations
 
@@ -29,6 +29,8 @@ class ObjectiveSettings(BaseModel):
     min_height_frac: float = Field(default=0.35, ge=0, lt=1, description="fell if base lower than this x stand")
     min_cycles: float = Field(default=1.0, ge=0, le=20, description="cycle constraint: the walking window must "
                               "cover this many gait cycles (0 disables)")
+    fall_constraint: bool = Field(default=True, description="a gait that falls is infeasible (false: the paper's "
+                                  "setup, where fallen gaits stay on the front; --allow-falls)")
 
 
 @dataclass
@@ -42,6 +44,7 @@ class Geometry:
     foot_radius_m: float
     step_edge_x_m: float | None = None
     step_height_m: float = 0.0
+    foot_joint: tuple[int, ...] = ()  # per leg, the joint whose frame is the foot's body (for its rotation)
 
 
 @dataclass
@@ -68,6 +71,12 @@ class Metrics:
     max_bending_moment_nm: float = 0.0
     peak_force_n: list[float] = field(default_factory=list)
     peak_bending_nm: list[float] = field(default_factory=list)
+    max_torque_startup_nm: float = 0.0  # max demanded |tau| during the start-up (max_torque_nm covers it)
+    max_torque_walk_nm: float = 0.0  # ... and over the walking window alone
+    startup_slip_m: float = 0.0  # largest horizontal slide of a foot in contact during the start-up
+    stance_slip_m_s: float = 0.0  # mean horizontal slip speed of the feet in contact over the window
+    leg_contact_share: float = 0.0  # share of window samples with a shank (non-foot leg part) on the terrain
+    fall_violation: float = 0.0  # > 0 iff fell: earliness (1 - t_fall / t_motion) + depth (docs/objectives.md)
     fell_reason: str = ""
     message: str = ""
     engine_warnings: dict[str, int] = field(default_factory=dict)
@@ -86,25 +95,27 @@ FAILED_VIOLATION = 1.0e3
 
 def failed_metrics(status: str, message: str, clamped: int = 0) -> Metrics:
     """Finite worst-case record for a simulation that failed (never NaN into the optimiser)."""
+    nan = float("nan")
     return Metrics(status, failed_value("speed"), failed_value("stability"), failed_value("load"),
-                   FAILED_VIOLATION, float("nan"), float("nan"), True, False, 0.0, 0.0, 0.0, clamped,
-                   cycle_violation=FAILED_VIOLATION, message=message)
+                   FAILED_VIOLATION, nan, nan, True, False, 0.0, 0.0, 0.0, clamped,
+                   cycle_violation=FAILED_VIOLATION, max_torque_startup_nm=nan, max_torque_walk_nm=nan,
+                   startup_slip_m=nan, stance_slip_m_s=nan, leg_contact_share=nan, fall_violation=FAILED_VIOLATION,
+                   message=message)
 
 
 def speed(tr: Trace, s: ObjectiveSettings) -> tuple[float, float, float]:
-    """f_speed = v_fwd - lambda * v_drift^2 (normalised by v_ref) and the CoM displacement (dx, dy)."""
-    w = tr.window()
-    com = tr.com[w]
-    t_eval = (com.shape[0] - 1) * tr.dt
-    dx, dy = float(com[-1, 0] - com[0, 0]), float(com[-1, 1] - com[0, 1])
+    """f_speed = v_fwd - lambda * v_drift^2 (normalised by v_ref) and the CoM displacement (dx, dy) over the window."""
+    a, b = tr.walk_start, tr.window_end
+    t_eval = (b - a) * tr.dt
+    dx, dy = float(tr.com[b, 0] - tr.com[a, 0]), float(tr.com[b, 1] - tr.com[a, 1])
     v_fwd = dx / (t_eval * s.v_ref_m_s)
     v_drift = abs(dy) / (t_eval * s.v_ref_m_s)
     return v_fwd - s.drift_weight * v_drift**2, dx, dy
 
 
 def stability_series(tr: Trace) -> np.ndarray:
-    """Signed distance d_k (m) of the CoM projection to the support polygon at every sample of the window."""
-    w = slice(tr.walk_start, tr.n_steps, STABILITY_STRIDE)
+    """Signed distance d_k (m) of the CoM projection to the support polygon, every STABILITY_STRIDE-th window sample."""
+    w = slice(tr.walk_start, tr.window_end, STABILITY_STRIDE)
     com = project_along_gravity(tr.com[w], tr.gravity)
     feet = project_along_gravity(tr.foot_pos[w], tr.gravity)
     return signed_distance(com, feet, tr.foot_contact[w])
@@ -123,30 +134,123 @@ def bending_moment(tr: Trace) -> np.ndarray:
     return np.asarray(np.sqrt(np.maximum(m2 - ma * ma, 0.0)))
 
 
-def fell(tr: Trace, geo: Geometry, s: ObjectiveSettings) -> tuple[bool, str]:
-    """Body tilt beyond the limit, body too low above the ground under it, or a non-foot ground contact."""
-    w = tr.window()
+def contact_slip_velocity(tr: Trace, geo: Geometry, sl: slice) -> tuple[np.ndarray, np.ndarray]:
+    """Horizontal velocity (T-1, n_legs, 2) of each foot's contact point between samples of `sl`, and where it counts.
+
+    The contact point is the bottom of the foot sphere, r below its centre; its (material) velocity is the
+    centre's plus omega x (-r z), omega the foot body's angular velocity from its frame's rotation between the
+    samples. So a foot rolling on the ground does not count as slip, one sliding does. It counts where the
+    foot is in contact at both samples.
+    """
+    p = tr.foot_pos[sl]
+    rot = quat_to_mat(tr.joint_quat[sl][:, list(geo.foot_joint)])
+    v = (p[1:, :, :2] - p[:-1, :, :2]) / tr.dt
+    d = np.einsum("tlij,tlkj->tlik", rot[1:], rot[:-1])  # R_{t+1} R_t^T: the rotation over one sample
+    wx = 0.5 * (d[..., 2, 1] - d[..., 1, 2]) / tr.dt
+    wy = 0.5 * (d[..., 0, 2] - d[..., 2, 0]) / tr.dt
+    r = geo.foot_radius_m
+    slip = np.stack([v[..., 0] - r * wy, v[..., 1] + r * wx], axis=-1)  # omega x (-r z) = (-r wy, r wx)
+    c = tr.foot_contact[sl]
+    return slip, c[1:] & c[:-1]
+
+
+def stance_slip(tr: Trace, geo: Geometry) -> float:
+    """Mean horizontal slip speed (m/s) of the feet in contact over the walking window (0 if none is)."""
+    v, on = contact_slip_velocity(tr, geo, slice(tr.walk_start, tr.window_end + 1))
+    return float(np.linalg.norm(v, axis=-1)[on].mean()) if on.any() else 0.0
+
+
+def largest_slide(tr: Trace, geo: Geometry, start: int, stop: int) -> float:
+    """Largest horizontal slide (m) of a foot while in contact between samples start and stop.
+
+    Per foot and per stretch of uninterrupted contact: the largest distance its contact point slipped from
+    where the stretch began (slip velocity integrated over the stretch).
+    """
+    if stop - start < 2:
+        return 0.0
+    v, on = contact_slip_velocity(tr, geo, slice(start, stop))
+    disp = np.cumsum(np.where(on[..., None], v * tr.dt, 0.0), axis=0)
+    idx = np.arange(on.shape[0])[:, None]
+    last_break = np.maximum.accumulate(np.where(on, -1, idx), axis=0)  # the latest sample out of contact
+    base = np.where((last_break >= 0)[..., None], disp[np.maximum(last_break, 0), np.arange(on.shape[1])], 0.0)
+    rel = np.where(on[..., None], disp - base, 0.0)
+    return float(np.linalg.norm(rel, axis=-1).max(initial=0.0))
+
+
+@dataclass
+class Fall:
+    """Whether and how the robot fell between the start of the commanded motion and the end of the trace."""
+
+    fell: bool
+    reason: str
+    violation: float  # 0 when it did not fall; else earliness + depth, > 0
+
+
+def fall(tr: Trace, geo: Geometry, s: ObjectiveSettings, start: int) -> Fall:
+    """Fell: the body tilts beyond the limit, is lower than min_height_frac x stand above the ground under it,
+    or touches the terrain (base, hips or thighs), anywhere from sample `start` on. A shank on the terrain is
+    no fall (leg_contact_share records it).
+
+    The violation grows with how early (1 - t_fall / t_motion, in [0, 1)) and how far it fell (depth in
+    (0, 1]: the largest of the tilt beyond the limit / (180 deg - limit), the height below the limit /
+    the limit, and the share of samples with the body on the terrain).
+    """
+    w = slice(start, tr.n_steps)
     up = quat_to_mat(tr.base_quat[w])[:, :, 2]
     tilt = np.degrees(np.arccos(np.clip(up[:, 2], -1, 1)))
-    if tilt.max() > s.tilt_limit_deg:
-        return True, f"tilt {tilt.max():.0f} deg"
     pos = tr.base_pos[w]
     floor = np.zeros(len(pos))
     if geo.step_edge_x_m is not None:
         floor = np.where(pos[:, 0] > geo.step_edge_x_m, geo.step_height_m, 0.0)
-    low = (pos[:, 2] - floor).min()
-    if low < s.min_height_frac * geo.stand_height_m:
-        return True, f"body {low:.3f} m above ground"
-    if tr.nonfoot_contact[w].any():
-        return True, "non-foot ground contact"
-    return False, ""
+    height = pos[:, 2] - floor
+    h_min = s.min_height_frac * geo.stand_height_m
+    tipped, low, down = tilt > s.tilt_limit_deg, height < h_min, tr.body_contact[w]
+    bad = tipped | low | down
+    if not bad.any():
+        return Fall(False, "", 0.0)
+    k = int(np.argmax(bad))
+    when = f" at t = {(start + k) * tr.dt:.2f} s"
+    if tipped[k]:
+        why = f"tilt {tilt[k]:.0f} deg"
+    elif low[k]:
+        why = f"body {height[k]:.3f} m above ground"
+    else:
+        why = "body on the terrain"
+    depth = max(float(np.clip((tilt.max() - s.tilt_limit_deg) / (180.0 - s.tilt_limit_deg), 0.0, 1.0)),
+                float(np.clip((h_min - height.min()) / h_min, 0.0, 1.0)) if h_min > 0 else 0.0,
+                float(down.mean()))
+    earliness = 1.0 - k / len(pos)
+    return Fall(True, why + when, earliness + depth)
+
+
+def on_upper_level(tr: Trace, geo: Geometry) -> bool:
+    """At the end, the whole robot is on the step's upper level: every foot and the base's rear edge past the edge."""
+    if geo.step_edge_x_m is None:
+        return False
+    end_feet = tr.foot_pos[-1]
+    base_rear = tr.base_pos[-1, 0] - geo.base_half_length_m
+    on_top = (end_feet[:, 0] > geo.step_edge_x_m + geo.foot_radius_m) & (
+        end_feet[:, 2] > geo.step_height_m + 0.5 * geo.foot_radius_m)
+    return bool(on_top.all()) and bool(base_rear > geo.step_edge_x_m)
+
+
+def whole_cycles(window_s: float, period_s: float, dt: float) -> float:
+    """Gait cycles in a window of window_s: a whole number when within one control step of it (the grid)."""
+    c = window_s / period_s
+    return float(round(c)) if abs(c - round(c)) * period_s <= dt else c
 
 
 def compute_metrics(tr: Trace, geo: Geometry, terrain: TerrainConfig, s: ObjectiveSettings,
-                    clamped: int = 0, period_s: float | None = None) -> Metrics:
-    """All objectives, the constraint and the recorded metrics of one evaluation (period_s: the gait's T)."""
+                    clamped: int = 0, period_s: float | None = None, startup_start: int | None = None) -> Metrics:
+    """All objectives, constraints and recorded metrics of one evaluation.
+
+    period_s: the gait's T (None: no gait); startup_start: the first sample of the start-up (None: there is
+    none, the commanded motion begins at walk_start). Objectives are over the walking window; the torque
+    constraint and the fall check over the whole commanded motion.
+    """
     if tr.status != "ok":
         return failed_metrics(tr.status, tr.message, clamped)
+    s0 = tr.walk_start if startup_start is None else int(startup_start)
     w = tr.window()
     f_speed, dx, dy = speed(tr, s)
     f_stab = float(stability_series(tr).mean() / geo.d_nom_m)
@@ -154,36 +258,36 @@ def compute_metrics(tr: Trace, geo: Geometry, terrain: TerrainConfig, s: Objecti
     force = np.sqrt(np.einsum("tjk,tjk->tj", f, f))
     load_t = force.sum(-1) / geo.weight_n
     bend = bending_moment(tr)
-    tau = np.abs(tr.tau_demand[w]).max()
-    is_fell, why = fell(tr, geo, s)
-    vals = [f_speed, f_stab, float(load_t.mean()), float(tau)]
+    tau = np.abs(tr.tau_demand)
+    tau_all = float(tau.max())
+    tau_walk = float(tau[w].max())
+    tau_startup = float(tau[s0:tr.walk_start].max(initial=0.0))
+    fl = fall(tr, geo, s, s0)
+    vals = [f_speed, f_stab, float(load_t.mean()), tau_all]
     if not np.all(np.isfinite(vals)):
         return failed_metrics("diverged", "non-finite objective", clamped)
-    cycles = float((tr.n_steps - tr.walk_start) * tr.dt / period_s) if period_s else float("nan")
+    duration = (tr.window_end - tr.walk_start) * tr.dt
+    cycles = whole_cycles(duration, period_s, tr.dt) if period_s else float("nan")
     peak_f = np.percentile(force, PEAK_PERCENTILE, axis=0)
     peak_m = np.percentile(bend, PEAK_PERCENTILE, axis=0)
-    success = not is_fell
+    success = not fl.fell
     if terrain.kind == "slope":
         success = success and dx > 0
     elif terrain.kind == "step" and geo.step_edge_x_m is not None:
-        end_feet = tr.foot_pos[-1]
-        base_rear = tr.base_pos[-1, 0] - geo.base_half_length_m
-        on_top = (end_feet[:, 0] > geo.step_edge_x_m + geo.foot_radius_m) & (
-            end_feet[:, 2] > geo.step_height_m + 0.5 * geo.foot_radius_m)
-        success = success and bool(on_top.all()) and base_rear > geo.step_edge_x_m
+        success = success and on_upper_level(tr, geo)
     return Metrics(
         status="ok",
         speed=float(f_speed),
         stability=f_stab,
         load=float(load_t.mean()),
-        torque_violation=float(tau / s.torque_max_nm - 1.0),
+        torque_violation=float(tau_all / s.torque_max_nm - 1.0),
         peak_load=float(np.percentile(load_t, PEAK_PERCENTILE)),
-        max_torque_nm=float(tau),
-        fell=is_fell,
+        max_torque_nm=tau_all,
+        fell=fl.fell,
         success=bool(success),
         distance_x_m=dx,
         distance_y_m=dy,
-        duration_s=float((tr.n_steps - tr.walk_start - 1) * tr.dt),
+        duration_s=float(duration),
         clamped_targets=int(clamped),
         period_s=float(period_s) if period_s else float("nan"),
         cycles_evaluated=cycles,
@@ -192,6 +296,12 @@ def compute_metrics(tr: Trace, geo: Geometry, terrain: TerrainConfig, s: Objecti
         max_bending_moment_nm=float(peak_m.max()),
         peak_force_n=[round(float(v), 4) for v in peak_f],
         peak_bending_nm=[round(float(v), 4) for v in peak_m],
-        fell_reason=why,
+        max_torque_startup_nm=tau_startup,
+        max_torque_walk_nm=tau_walk,
+        startup_slip_m=largest_slide(tr, geo, s0, tr.walk_start + 1),
+        stance_slip_m_s=stance_slip(tr, geo),
+        leg_contact_share=float(tr.leg_contact[w].mean()),
+        fall_violation=float(fl.violation),
+        fell_reason=fl.reason,
         engine_warnings=dict(tr.warnings),
     )

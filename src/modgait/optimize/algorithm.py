@@ -17,7 +17,7 @@ from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 from pymoo.util.ref_dirs import get_reference_directions
 
 from modgait.gait.params import variable_names
-from modgait.optimize.records import constraint_matrix, make_record, objective_matrix
+from modgait.optimize.records import constraint_matrix, make_record, n_constraints, objective_matrix
 from modgait.problem.optimize_config import OptimizeConfig
 
 
@@ -29,7 +29,7 @@ class GaitProblem(Problem):  # type: ignore[misc]
 
     def __init__(self, cfg: OptimizeConfig, lower: NDArray[np.float64], upper: NDArray[np.float64],
                  runner: Any = None) -> None:
-        super().__init__(n_var=lower.size, n_obj=len(cfg.objectives), n_ieq_constr=2 + len(cfg.constraints),
+        super().__init__(n_var=lower.size, n_obj=len(cfg.objectives), n_ieq_constr=n_constraints(cfg),
                          xl=np.asarray(lower, float), xu=np.asarray(upper, float))
         self.cfg = cfg
         self.runner = runner

@@ -28,16 +28,24 @@ def evaluation_seed(run_seed: int, generation: int, index: int) -> int:
 
 
 def guard_metrics(m: Metrics) -> Metrics:
-    """A Metrics whose objectives or constraint are not finite becomes a failed record with status 'nan'."""
-    vals = (m.speed, m.stability, m.load, m.torque_violation, m.cycle_violation)
+    """A Metrics whose objectives or constraints are not finite becomes a failed record with status 'nan'."""
+    vals = (m.speed, m.stability, m.load, m.torque_violation, m.cycle_violation, m.fall_violation)
     if all(isinstance(v, int | float) and math.isfinite(v) for v in vals):
         return m
     return failed_metrics("nan", f"non-finite objectives or constraint (status was '{m.status}')", m.clamped_targets)
 
 
+def n_constraints(cfg: OptimizeConfig) -> int:
+    """Length of the constraint vector g: torque, whole cycles, falling (unless allowed), user constraints."""
+    return 2 + int(cfg.problem.objectives.fall_constraint) + len(cfg.constraints)
+
+
 def constraint_values(m: Metrics, cfg: OptimizeConfig) -> list[float]:
-    """g (<= 0 feasible): torque, then whole cycles simulated (objectives.min_cycles), then user constraints."""
+    """g (<= 0 feasible): torque, whole cycles simulated (objectives.min_cycles), falling (objectives.fall_constraint),
+    then the user constraints."""
     g = [float(m.torque_violation), float(m.cycle_violation)]
+    if cfg.problem.objectives.fall_constraint:
+        g.append(float(m.fall_violation))
     for spec in cfg.constraints:
         v = getattr(m, spec.metric)
         value = spec.value(float(v)) if m.status == "ok" and math.isfinite(float(v)) else FAILED_VIOLATION

@@ -33,6 +33,7 @@ def robot_geometry(robot: MultiBody, cfg: ProblemConfig) -> Geometry:
     edge = None
     if cfg.terrain.kind == "step":
         edge = step_edge_x(cfg.terrain, float(feet[:, 0].max()))
+    joint_of_body = {b: j for j, b in enumerate(robot.joint_body)}
     return Geometry(
         weight_n=robot.weight_n(),
         d_nom_m=inscribed_radius(feet),
@@ -41,6 +42,7 @@ def robot_geometry(robot: MultiBody, cfg: ProblemConfig) -> Geometry:
         foot_radius_m=robot.legs[0].foot_radius_m,
         step_edge_x_m=edge,
         step_height_m=cfg.terrain.step_height_m if cfg.terrain.kind == "step" else 0.0,
+        foot_joint=tuple(joint_of_body[leg.foot_body] for leg in robot.legs),
     )
 
 
@@ -85,16 +87,26 @@ class Evaluator:
     def schedule(self, x: NDArray[np.float64]) -> Schedule:
         """Time layout of the evaluation of x."""
         s = self.cfg.sim
-        return make_schedule(decode(x, self.robot.n_legs), s.dt, s.cycles, s.max_walk_s, s.settle_s, s.ramp_s)
+        return make_schedule(decode(x, self.robot.n_legs), self.pattern, s.dt, s.cycles, s.max_walk_s, s.settle_s,
+                             s.startup_hold_s, s.startup_step_max_s)
 
     def plan(self, x: NDArray[np.float64], schedule: Schedule | None = None) -> JointPlan:
         """Joint targets of x for the whole evaluation (or over another time layout `schedule`)."""
         sched = self.schedule(x) if schedule is None else schedule
-        return plan_joints(self.robot, self.pattern, decode(x, self.robot.n_legs), sched, self.q_stand)
+        return plan_joints(self.robot, self.pattern, decode(x, self.robot.n_legs), sched)
 
-    def score(self, trace: Trace, period_s: float | None, clamped: int = 0) -> Metrics:
-        """Objectives, constraints and recorded metrics of a simulated trace (period_s: the gait's T, None: none)."""
-        return compute_metrics(trace, self.geometry, self.cfg.terrain, self.cfg.objectives, clamped, period_s)
+    def score(self, trace: Trace, period_s: float | None, clamped: int = 0, startup_start: int | None = None
+              ) -> Metrics:
+        """Objectives, constraints and recorded metrics of a simulated trace.
+
+        period_s: the gait's T (None: no gait); startup_start: the first sample of the start-up (None: none).
+        """
+        return compute_metrics(trace, self.geometry, self.cfg.terrain, self.cfg.objectives, clamped, period_s,
+                               startup_start)
+
+    def score_plan(self, trace: Trace, plan: JointPlan) -> Metrics:
+        """Score the trace of a simulated plan (its period, clamped targets and start-up)."""
+        return self.score(trace, plan.timing.period_s, plan.clamped, plan.schedule.n_settle)
 
     def rollout(self, xs: NDArray[np.float64], n_workers: int,
                 consume: Callable[[int, JointPlan, Trace], R]) -> list[R | None]:
@@ -128,7 +140,7 @@ class Evaluator:
         xs = np.atleast_2d(np.asarray(xs, dtype=float))
 
         def consume(i: int, plan: JointPlan, tr: Trace) -> Evaluation:
-            m = self.score(tr, plan.timing.period_s, plan.clamped)
+            m = self.score_plan(tr, plan)
             if on_done is not None:
                 on_done(1)
             return Evaluation(xs[i], m, copy_trace(tr) if keep_traces else None, plan if keep_traces else None)
@@ -141,16 +153,17 @@ class Evaluator:
                 for x, d in zip(xs, done, strict=True)]
 
     def run_targets(self, q: NDArray[np.float64], walk_start: int, period_s: float | None, clamped: int = 0,
-                    keep_trace: bool = False) -> Evaluation:
+                    keep_trace: bool = False, startup_start: int | None = None) -> Evaluation:
         """Simulate joint targets q (n_steps, n_joints) and score them (a plan, a standing pose, a replayed file).
 
         walk_start: first step of the scored window; period_s: the gait's T (None: no gait); clamped: targets
-        the planner clamped. The Evaluation has no decision vector (x is NaN) and no plan.
+        the planner clamped; startup_start: the first step of the start-up (None: none). The Evaluation has no
+        decision vector (x is NaN) and no plan.
         """
         def consume(_: int, tr: Trace) -> Evaluation:
             kept = copy_trace(tr) if keep_trace else None
-            return Evaluation(np.full(self.n_var, np.nan), self.score(tr if kept is None else kept, period_s, clamped),
-                              kept, None)
+            m = self.score(tr if kept is None else kept, period_s, clamped, startup_start)
+            return Evaluation(np.full(self.n_var, np.nan), m, kept, None)
 
         result: Evaluation = self.backend.simulate([q], [walk_start], 1, consume)[0]
         return result
@@ -170,8 +183,9 @@ def cached_evaluator(cfg: ProblemConfig) -> Evaluator:
     return Evaluator(cfg)
 
 
-EVAL_JSON_KEYS = ("speed", "stability", "load", "peak_load", "max_torque_nm", "torque_violation", "fell",
-                  "success", "distance_x_m", "distance_y_m", "duration_s", "status", "clamped_targets")
+EVAL_JSON_KEYS = ("speed", "stability", "load", "peak_load", "max_torque_nm", "max_torque_startup_nm",
+                  "torque_violation", "fell", "success", "startup_slip_m", "stance_slip_m_s", "leg_contact_share",
+                  "distance_x_m", "distance_y_m", "duration_s", "status", "clamped_targets")
 
 
 def evaluate_single(cfg: ProblemConfig, set_expr: str | None = None, params_path: str | None = None,
@@ -186,7 +200,8 @@ def evaluate_single(cfg: ProblemConfig, set_expr: str | None = None, params_path
         x = parse_params(ev.robot.n_legs, ev.default_x(), set_expr, Path(params_path) if params_path else None)
         check_in_bounds(x, cfg.gait.bounds, ev.pattern)
         plan = ev.plan(x)
-        result = ev.run_targets(plan.q_target, plan.schedule.walk_start, plan.timing.period_s, plan.clamped)
+        result = ev.run_targets(plan.q_target, plan.schedule.walk_start, plan.timing.period_s, plan.clamped,
+                                startup_start=plan.schedule.n_settle)
     d = result.metrics.to_dict()
     out: dict[str, object] = {k: d[k] for k in EVAL_JSON_KEYS}
     out.update({k: v for k, v in d.items() if k not in out})

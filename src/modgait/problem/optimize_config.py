@@ -19,7 +19,7 @@ DEFAULT_PARTITIONS = {3: 12, 2: 90}
 # Metrics a user constraint may bound (numeric fields of modgait.objectives.metrics.Metrics).
 CONSTRAINT_METRICS = ("speed", "stability", "load", "peak_load", "max_torque_nm", "distance_x_m", "distance_y_m",
                       "max_connector_force_n", "max_bending_moment_nm", "clamped_targets", "cycles_evaluated",
-                      "period_s")
+                      "period_s", "max_torque_startup_nm", "startup_slip_m", "stance_slip_m_s", "leg_contact_share")
 # Settings that only decide where/how evaluations run, never what they return (a resume may change them).
 RUNTIME_FIELDS = ("runner", "workers", "scheduler", "dask_local", "task_timeout_s", "retries", "chunk",
                   "connect_timeout_s")

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import AliasChoices, BaseModel, ConfigDict, Field, field_validator
 
 from modgait.core.errors import UserError
 from modgait.robot.multibody import MultiBody
@@ -25,10 +25,23 @@ class SimSettings(BaseModel):
     control_hz: float = Field(default=240.0, gt=0, le=2000)
     substeps: int = Field(default=1, ge=1, le=16, description="physics steps per control step")
     settle_s: float = Field(default=0.5, ge=0, le=10, description="standing still before the gait starts")
-    ramp_s: float = Field(default=0.5, ge=0, le=10, description="blend from standing into the gait")
-    cycles: float = Field(default=2.0, gt=0, le=20, description="gait cycles to simulate")
+    startup_hold_s: float = Field(default=0.5, ge=0, le=10, validation_alias=AliasChoices("startup_hold_s", "ramp_s"),
+                                  description="standing still after the start-up steps, before the walk "
+                                  "(the key was ramp_s, the old blend's length, which is still read)")
+    startup_step_max_s: float = Field(default=2.0, gt=0, le=60, description="longest start-up step (a step "
+                                      "lasts the leg's swing time t_sw,i, at most this)")
+    cycles: float = Field(default=2.0, ge=1, le=20, description="whole gait cycles to simulate (fewer when they "
+                          "do not fit max_walk_s)")
     max_walk_s: float = Field(default=20.0, gt=0, le=120, description="cap on the walking window")
     chunk: int = Field(default=16, ge=1, le=1024, description="rollouts per engine call (memory bound)")
+
+    @field_validator("cycles")
+    @classmethod
+    def _whole(cls, v: float) -> float:
+        """The window is whole gait cycles."""
+        if v != int(v):
+            raise ValueError(f"sim.cycles = {v:g} must be a whole number of gait cycles")
+        return v
 
     @property
     def dt(self) -> float:

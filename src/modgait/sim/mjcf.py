@@ -115,8 +115,13 @@ def to_mjcf(robot: MultiBody, terrain: TerrainConfig, dt: float, substeps: int =
         ET.SubElement(sens, "torque", name=j.name + "_torque", site=j.name + "_site")
     for j in robot.joints:
         ET.SubElement(sens, "framequat", name=j.name + "_quat", objtype="site", objname=j.name + "_site")
-    # every robot-terrain contact; non-foot contact = this count minus the foot contacts
+    # every robot-terrain contact
     ET.SubElement(sens, "contact", name="robot_touch", subtree1="base", body2="terrain", data="found",
                   reduce="mindist")
+    # contacts of each leg's foot body (shank and foot): shank contacts = this minus the foot's, the body's
+    # (base, hips, thighs) = robot_touch minus these
+    for leg in robot.legs:
+        ET.SubElement(sens, "contact", name=f"leg{leg.leg}_shank_touch", body1=robot.bodies[leg.foot_body].name,
+                      body2="terrain", data="found", reduce="mindist")
     ET.indent(root)
     return ET.tostring(root, encoding="unicode")

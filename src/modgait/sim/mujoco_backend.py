@@ -147,24 +147,31 @@ class MujocoBackend(Backend):
 
     def _trace(self, state: NDArray[np.float64], sens: NDArray[np.float64], ctrl: NDArray[np.float64],
                n_ctrl: int, walk_start: int, copy: bool = False) -> Trace:
-        """Readout of one rollout; `ctrl` holds the control-rate targets. copy=True detaches from buffers."""
+        """Readout of one rollout; `ctrl` holds the control-rate targets. copy=True detaches from buffers.
+
+        Sample t is the instant control step t begins (the Trace convention): the state before its first
+        physics step (the initial state for t = 0) and the sensors MuJoCo computed from that state in that
+        step (rollout's sensordata row i belongs to the state before physics step i, its state row to the
+        state after it).
+        """
         k = self.settings.substeps
-        sel = slice(k - 1, n_ctrl * k, k)  # the physics step that ends each control step
-        st, sd = state[sel], sens[sel]
-        qpos = st[:, self._off_qpos:self._off_qpos + self.model.nq]
-        qvel = st[:, self._off_qvel:self._off_qvel + self.model.nv]
+        post = state[k - 1:n_ctrl * k:k]  # the state after each control step (for the divergence check)
+        sd = sens[0:n_ctrl * k:k]  # sensors of the first physics step of each control step
+        pos_cols = slice(self._off_qpos, self._off_qpos + self.model.nq)
+        vel_cols = slice(self._off_qvel, self._off_qvel + self.model.nv)
+        init = self.initial_state[None]
+        qpos = np.concatenate([init[:, pos_cols], post[:-1, pos_cols]])  # the state before each control step
+        qvel = np.concatenate([init[:, vel_cols], post[:-1, vel_cols]])
         if copy:  # one compact copy of what the trace needs (the buffers are reused by the next chunk)
-            qpos, qvel, sd = qpos.copy(), qvel.copy(), sd.copy()
+            sd = sd.copy()
         q, qd = qpos[:, self._qadr], qvel[:, self._vadr]
-        tau = np.empty_like(q)  # demanded PD torque uses the state before each control step
-        c = ctrl[:n_ctrl]
-        tau[0] = self.kp * (c[0] - self.q_stand)
-        tau[1:] = self.kp * (c[1:] - q[:-1]) - self.kd * qd[:-1]
+        tau = self.kp * (ctrl[:n_ctrl] - q) - self.kd * qd  # demanded PD torque of each step, before saturation
         rob = self.robot
         nl, nj = rob.n_legs, rob.n_joints
         contact = self._block(sd, "leg1_foot_contact", nl, 4)
         foot_contact = contact[:, :, 0] > 0
         touch = self._sensor(sd, "robot_touch")[:, 0]
+        shank = self._block(sd, "leg1_shank_touch", nl, 1)[:, :, 0]  # the foot's body: shank and foot
         trace = Trace(
             dt=self.settings.dt,
             walk_start=walk_start,
@@ -181,10 +188,11 @@ class MujocoBackend(Backend):
             tau_demand=tau,
             q=q,
             qd=qd,
-            nonfoot_contact=touch > contact[:, :, 0].sum(axis=1),
+            body_contact=touch > shank.sum(axis=1),
+            leg_contact=np.asarray((shank > contact[:, :, 0]).any(axis=1)),
             gravity=self._gravity,
         )
-        _check_divergence(trace, qpos, qvel)
+        _check_divergence(trace, post[:, pos_cols], post[:, vel_cols], self._qadr)
         return trace
 
     def raw_step_rate(self, targets: Sequence[NDArray[np.float64]], n_workers: int,
@@ -225,12 +233,17 @@ def _take_warnings(datas: Sequence[mujoco.MjData]) -> dict[str, int]:
     return warn
 
 
-def _check_divergence(trace: Trace, qpos: NDArray[np.float64], qvel: NDArray[np.float64]) -> None:
-    """Mark the trace diverged on non-finite state or a joint jump (MuJoCo resets diverged data)."""
+def _check_divergence(trace: Trace, qpos: NDArray[np.float64], qvel: NDArray[np.float64],
+                      qadr: NDArray[np.int64]) -> None:
+    """Mark the trace diverged on non-finite state or a joint jump (MuJoCo resets diverged data).
+
+    qpos, qvel: the state after each control step (so the last step is checked too); qadr: the joints' qpos.
+    """
     if not (np.all(np.isfinite(qpos)) and np.all(np.isfinite(qvel))):
         trace.status, trace.message = "diverged", "non-finite state"
         return
-    jump = np.abs(np.diff(trace.q, axis=0)).max(initial=0.0)
+    q = np.concatenate([trace.q[:1], qpos[:, qadr]])
+    jump = np.abs(np.diff(q, axis=0)).max(initial=0.0)
     if jump > _JUMP_RAD:
         trace.status, trace.message = "diverged", f"joint jumped {jump:.2f} rad in one step (engine reset)"
 

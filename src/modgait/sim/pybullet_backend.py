@@ -182,6 +182,8 @@ class PybulletSim:
         foot_geoms = [[g for g in robot.bodies[leg.foot_body].geoms if g.is_foot][0] for leg in robot.legs]
         self.foot_links = [links[foot_link_name(g)] for g in foot_geoms]
         self.leg_of_link = {li: k for k, li in enumerate(self.foot_links)}  # foot link index -> leg
+        joint_of_body = {b: j for j, b in enumerate(robot.joint_body)}
+        self.shank_links = {self.jids[joint_of_body[leg.foot_body]] for leg in robot.legs}  # the foot's body
         # F/T feedback comes in each link's inertial (COM) frame axes; rotate into the link (joint) frame
         r_in = [np.array(c.getMatrixFromQuaternion(c.getDynamicsInfo(self.rob, j)[4])).reshape(3, 3)
                 for j in self.jids]
@@ -261,16 +263,22 @@ class PybulletSim:
         torque = pb.TORQUE_CONTROL
         step, set_motors, contacts = c.stepSimulation, c.setJointMotorControlArray, c.getContactPoints
         base_state = c.getBasePositionAndOrientation
-        ground, leg_of_link = self.ground, self.leg_of_link
         js = np.empty((n, nj, 8))
         base = np.empty((n, 7))
         tau_demand = np.empty((n, nj))
         foot_contact = np.zeros((n, nl), bool)
         foot_force = np.zeros((n, nl, 3))
-        nonfoot = np.zeros(n, bool)
+        body_touch = np.zeros(n, bool)
+        shank_touch = np.zeros(n, bool)
+        shank_links = self.shank_links
         st = self._state()
         for t in range(n):
+            # sample t (the Trace convention): the state before control step t, and the joint reaction forces
+            # and contacts of its first physics step, which Bullet computes from that state
             qt = target[t]
+            js[t, :, :2] = st[:, :2]
+            p, o = base_state(rob)
+            base[t] = p + o
             for sub in range(k):
                 tau = kp * (qt - st[:, 0]) - kd * st[:, 1]
                 if sub == 0:
@@ -278,29 +286,37 @@ class PybulletSim:
                 set_motors(rob, jids, torque, forces=np.minimum(np.maximum(tau, nlim), lim).tolist())
                 step()
                 st = self._state()
-            js[t] = st
-            p, o = base_state(rob)
-            base[t] = p + o
-            for g in ground:
-                for cp in contacts(rob, g):
-                    leg = leg_of_link.get(cp[3])
-                    if leg is None:
-                        nonfoot[t] = True
-                        continue
-                    # force on the foot: normal force along the normal on B (towards the robot) + two friction
-                    # components; stored with MuJoCo's contact-sensor sign (force of the foot on the terrain)
-                    fn, f1, f2, nrm, d1, d2 = cp[9], cp[10], cp[12], cp[7], cp[11], cp[13]
-                    foot_contact[t, leg] = True
-                    ff = foot_force[t, leg]
-                    ff[0] -= fn * nrm[0] + f1 * d1[0] + f2 * d2[0]
-                    ff[1] -= fn * nrm[1] + f1 * d1[1] + f2 * d2[1]
-                    ff[2] -= fn * nrm[2] + f1 * d1[2] + f2 * d2[2]
+                if sub == 0:
+                    js[t, :, 2:] = st[:, 2:]
+                    self._contacts(t, contacts, foot_contact, foot_force, body_touch, shank_touch, shank_links)
             if (t + 1) % _CHECK_EVERY == 0 or t == n - 1:
                 lo = max(0, t + 1 - _CHECK_EVERY)
-                bad = self._diverged(js[lo:t + 1], base[lo:t + 1])
+                bad = self._diverged(js[lo:t + 1], base[lo:t + 1]) or self._diverged(st[None], base[t:t + 1])
                 if bad:
                     return nan_trace(self.robot, self.settings.dt, n, walk_start, "diverged", bad, self.gravity)
-        return self._trace(js, base, tau_demand, foot_contact, foot_force, nonfoot, walk_start)
+        return self._trace(js, base, tau_demand, foot_contact, foot_force, body_touch, shank_touch, walk_start)
+
+    def _contacts(self, t: int, contacts: Any, foot_contact: NDArray[np.bool_], foot_force: F64,
+                  body_touch: NDArray[np.bool_], shank_touch: NDArray[np.bool_], shank_links: set[int]) -> None:
+        """Read the robot-terrain contacts of the last physics step into sample t of the contact arrays."""
+        rob, leg_of_link = self.rob, self.leg_of_link
+        for g in self.ground:
+            for cp in contacts(rob, g):
+                leg = leg_of_link.get(cp[3])
+                if leg is None:
+                    if cp[3] in shank_links:
+                        shank_touch[t] = True
+                    else:
+                        body_touch[t] = True
+                    continue
+                # force on the foot: normal force along the normal on B (towards the robot) + two friction
+                # components; stored with MuJoCo's contact-sensor sign (force of the foot on the terrain)
+                fn, f1, f2, nrm, d1, d2 = cp[9], cp[10], cp[12], cp[7], cp[11], cp[13]
+                foot_contact[t, leg] = True
+                ff = foot_force[t, leg]
+                ff[0] -= fn * nrm[0] + f1 * d1[0] + f2 * d2[0]
+                ff[1] -= fn * nrm[1] + f1 * d1[1] + f2 * d2[1]
+                ff[2] -= fn * nrm[2] + f1 * d1[2] + f2 * d2[2]
 
     @staticmethod
     def _diverged(js: F64, base: F64) -> str:
@@ -315,7 +331,7 @@ class PybulletSim:
         return ""
 
     def _trace(self, js: F64, base: F64, tau_demand: F64, foot_contact: NDArray[np.bool_], foot_force: F64,
-               nonfoot: NDArray[np.bool_], walk_start: int) -> Trace:
+               body_touch: NDArray[np.bool_], shank_touch: NDArray[np.bool_], walk_start: int) -> Trace:
         """Assemble the Trace: base link frame from the base COM frame, link poses by forward kinematics."""
         q, qd = js[:, :, 0], js[:, :, 1]
         com_quat = _xyzw_to_wxyz(base[:, 3:])
@@ -346,7 +362,8 @@ class PybulletSim:
             tau_demand=tau_demand,
             q=np.ascontiguousarray(q),
             qd=np.ascontiguousarray(qd),
-            nonfoot_contact=nonfoot,
+            body_contact=body_touch,
+            leg_contact=shank_touch,
             gravity=self.gravity,
         )
         jump = float(np.abs(np.diff(q, axis=0)).max(initial=0.0))

@@ -267,7 +267,7 @@ def render_frames(backend: MujocoBackend, trace: Trace, states: NDArray[np.float
         for c in steps:
             c = int(c)
             mujoco.mj_setState(m, view, backend.initial_state if c == 0 else states[c * k - 1], spec)
-            j = max(c - 1, 0)  # trace sample after c control steps
+            j = min(c, trace.n_steps - 1)  # the trace sample of the state after c control steps
             m.light_pos[:, :2] = light_pos[:, :2] + com[j, :2]
             mujoco.mj_forward(m, view)
             cam.lookat[:] = com[j]

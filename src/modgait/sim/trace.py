@@ -15,14 +15,20 @@ F64 = NDArray[np.float64]
 
 @dataclass
 class Trace:
-    """Time series of one evaluation at the control rate (index 0 = after the first control step).
+    """Time series of one evaluation at the control rate; every array's sample t is the same instant.
+
+    Sample t is the instant control step t begins (t = 0: the initial state): the state (base pose, joint
+    angles and speeds, and what follows from them: CoM, foot and joint-frame poses), the engine quantities of
+    that step, which both engines compute from that state (contacts, contact and joint reaction forces), and
+    the torque the servo demands for that step (kp (q*_t - q_t) - kd qd_t with the step's target q*_t).
+    The state after the last step is not recorded. tests/test_physics_mujoco.py checks the alignment.
 
     World frame: ground plane z = 0, +x = commanded heading (uphill on a slope), gravity `gravity`.
     Joint wrenches are the parent-on-child reaction at the joint, in the child (joint) frame.
     """
 
     dt: float
-    walk_start: int  # first sample of the walking window (after settle + ramp)
+    walk_start: int  # first sample of the walking window (after the settle and the start-up)
     com: F64  # (T, 3) whole-robot centre of mass
     base_pos: F64  # (T, 3)
     base_quat: F64  # (T, 4) w x y z
@@ -36,7 +42,8 @@ class Trace:
     tau_demand: F64  # (T, n_joints) PD torque asked for, before saturation
     q: F64  # (T, n_joints)
     qd: F64  # (T, n_joints)
-    nonfoot_contact: NDArray[np.bool_]  # (T,) any non-foot geom touches the terrain
+    body_contact: NDArray[np.bool_]  # (T,) the body is on the terrain: a geom of the base or of a leg above its shank
+    leg_contact: NDArray[np.bool_]  # (T,) a leg's shank (the link carrying the foot), not the foot, on the terrain
     gravity: F64  # (3,)
     status: str = "ok"  # ok | diverged | error | timeout
     message: str = ""
@@ -47,9 +54,22 @@ class Trace:
         """Number of samples."""
         return int(self.com.shape[0])
 
+    @property
+    def nonfoot_contact(self) -> NDArray[np.bool_]:
+        """(T,) any geom other than a foot touches the terrain."""
+        return np.asarray(self.body_contact | self.leg_contact)
+
+    @property
+    def window_end(self) -> int:
+        """The last sample: it closes the walking window (the first instant after its whole cycles)."""
+        return self.n_steps - 1
+
     def window(self) -> slice:
-        """Samples of the walking window."""
-        return slice(self.walk_start, self.n_steps)
+        """Samples of the walking window, [walk_start, window_end): whole gait cycles, each phase once.
+
+        Means over time run over these samples; displacements run from walk_start to window_end.
+        """
+        return slice(self.walk_start, self.window_end)
 
     def joint_force_world(self) -> F64:
         """Joint reaction forces rotated into the world frame, (T, n_joints, 3)."""
@@ -78,6 +98,15 @@ def copy_trace(tr: Trace) -> Trace:
     return Trace(**{k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in fields.items()})  # type: ignore[arg-type]
 
 
+def head(tr: Trace, n: int) -> Trace:
+    """The first n samples of a trace (its time series cut; walk_start and the rest kept)."""
+    n = min(n, tr.n_steps)
+    fields = {f.name: getattr(tr, f.name) for f in dataclasses.fields(tr)}
+    cut = {k: (v[:n] if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == tr.n_steps
+               and k not in ("joint_axis", "gravity") else v) for k, v in fields.items()}
+    return Trace(**cut)  # type: ignore[arg-type]
+
+
 def nan_trace(robot: MultiBody, dt: float, n: int, walk_start: int, status: str, message: str,
               gravity: F64 | None = None) -> Trace:
     """A placeholder Trace full of NaN standing for a simulation that failed (every backend uses it)."""
@@ -89,4 +118,4 @@ def nan_trace(robot: MultiBody, dt: float, n: int, walk_start: int, status: str,
     return Trace(dt, walk_start, nan(n, 3), nan(n, 3), nan(n, 4), nan(n, nl, 3), np.zeros((n, nl), bool),
                  nan(n, nl, 3), nan(n, nj, 3), nan(n, nj, 3), nan(n, nj, 4),
                  np.array([j.axis for j in robot.joints], float), nan(n, nj), nan(n, nj), nan(n, nj),
-                 np.zeros(n, bool), np.zeros(3) if gravity is None else gravity, status, message)
+                 np.zeros(n, bool), np.zeros(n, bool), np.zeros(3) if gravity is None else gravity, status, message)

@@ -13,10 +13,10 @@ from typing import Any
 import numpy as np
 
 from modgait.core.errors import UserError
-from modgait.gait.generator import Schedule
 from modgait.problem.evaluator import Evaluator, cached_evaluator
 from modgait.sim.mujoco_backend import MujocoBackend
 from modgait.sim.render import VideoSettings, parse_size, render_video, video_format
+from modgait.sim.trace import head
 from modgait.solution.source import SolutionSource, summary_metrics
 
 
@@ -31,10 +31,11 @@ def mujoco_backend(ev: Evaluator) -> MujocoBackend:
 def render_solution(src: SolutionSource, out: Path, seconds: float | None = None, fps: float = 30.0,
                     size: str = "640x480", overlay: bool = True, azimuth_deg: float = 110.0,
                     elevation_deg: float = -20.0, distance_m: float | None = None) -> dict[str, Any]:
-    """Render the gait to an mp4 / gif; `seconds` defaults to the evaluation (settle + ramp + walking window).
+    """Render the gait to an mp4 / gif; `seconds` defaults to the evaluation (settle + start-up + walking window).
 
-    Returns a summary with the frame count and the objectives of the re-simulated walking window (equal to
-    the evaluation's when `seconds` is the evaluation's duration).
+    The simulation always covers the whole evaluation (and, for a longer video, continues the gait), so the
+    summary's metrics are those of the evaluated window, whatever the video's length: equal to the stored
+    ones (``stored``, when the gait comes from a run) up to the engine's determinism.
     """
     fmt = video_format(out)
     width, height = parse_size(size, fmt)
@@ -43,20 +44,25 @@ def render_solution(src: SolutionSource, out: Path, seconds: float | None = None
     ev = cached_evaluator(src.cfg)
     sched = ev.schedule(src.x)
     s = src.cfg.sim
-    if seconds is not None:
-        if not (np.isfinite(seconds) and 0 < seconds <= 600):
-            raise UserError(f"--seconds: {seconds:g} must be in (0, 600]")
-        sched = Schedule(s.dt, s.settle_s, s.ramp_s, max(seconds - s.settle_s - s.ramp_s, 0.0))
-    duration = min(seconds, sched.n_steps * s.dt) if seconds is not None else sched.n_steps * s.dt
+    evaluated_s = sched.n_steps * s.dt
+    if seconds is not None and not (np.isfinite(seconds) and 0 < seconds <= 600):
+        raise UserError(f"--seconds: {seconds:g} must be in (0, 600]")
+    duration = evaluated_s if seconds is None else float(seconds)
+    sim = sched if duration <= evaluated_s else sched.with_walk(sched.walk_s + duration - evaluated_s + s.dt)
     n_frames = max(1, int(round(duration * fps)))
-    plan = ev.plan(src.x, sched)
+    plan = ev.plan(src.x, sim)
     settings = VideoSettings(width=width, height=height, fps=fps, overlay=overlay, azimuth_deg=azimuth_deg,
                              elevation_deg=elevation_deg, distance_m=distance_m)
     rec = render_video(mujoco_backend(ev), plan.q_target, sched.walk_start, Path(out), settings, n_frames,
                        ev.geometry.weight_n)
     summary: dict[str, Any] = {"path": str(rec.path), "format": rec.fmt, "frames": rec.frames, "fps": fps,
                                "width": width, "height": height, "seconds": duration,
-                               "gl": os.environ.get("MUJOCO_GL", ""), "source": src.origin}
-    if rec.trace.n_steps - rec.trace.walk_start >= 2:
-        summary["metrics"] = summary_metrics(ev.score(rec.trace, plan.timing.period_s, plan.clamped).to_dict())
+                               "gl": os.environ.get("MUJOCO_GL", ""), "source": src.origin,
+                               "scored_window_s": sched.n_walk * s.dt}
+    evaluated = head(rec.trace, sched.n_steps)  # the evaluation's samples: its window, as stored
+    clamped = plan.clamped if sim is sched else ev.plan(src.x, sched).clamped
+    summary["metrics"] = summary_metrics(ev.score(evaluated, plan.timing.period_s, clamped,
+                                                  sched.n_settle).to_dict())
+    if src.metrics:
+        summary["stored"] = summary_metrics(src.metrics)
     return summary

@@ -1,15 +1,16 @@
 """Trajectory export and replay: joint targets of a gait at any rate, with the metadata a controller needs.
 
-Export samples the gait generator's continuous-time targets q*(t) (standing, smoothstep ramp into the gait,
-then the walking cycles) at ``t_k = k / rate`` from 0 to the first sample at or after the end of the last
-cycle: at the control rate these are the evaluated targets, sample for sample. The file (``modgait-trajectory/1``, see
-``modgait.core.trajectory_file``) starts at t = 0 in the standing pose; ``extra.walk_start_s`` is where the
+Export samples the gait generator's continuous-time targets q*(t) (standing, the start-up steps into the gait,
+then the walking cycles: ``modgait.gait.timeline.targets_at``) at ``t_k = k / rate`` from 0 to the first sample
+at or after the end of the last cycle: at the control rate these are the evaluated targets, sample for sample,
+start-up included. The file (``modgait-trajectory/1``, see ``modgait.core.trajectory_file``) starts at t = 0 in
+the standing pose; ``extra.startup_start_s`` is where the start-up begins and ``extra.walk_start_s`` where the
 cyclic part starts (a controller may loop ``[walk_start_s, walk_start_s + period_s)``).
 
 Replay rebuilds the problem from ``extra.problem``, resamples the file to the control rate (cubic spline per
 joint; the samples themselves where the control grid is a subset of the file's), simulates it on the
-problem's backend over the evaluated window (``extra.walk_start_s + extra.eval_walk_s``) and recomputes the
-objectives.
+problem's backend over the evaluated window (``extra.walk_start_s + extra.eval_walk_s``, and the sample that
+closes it) and recomputes the objectives and the constraints (start-up included).
 """
 
 from __future__ import annotations
@@ -28,9 +29,9 @@ from modgait.core.errors import UserError
 from modgait.core.jsonsafe import json_safe
 from modgait.core.trajectory_file import Limits, Trajectory, load_trajectory, save_trajectory
 from modgait.core.validation import format_validation_error
-from modgait.gait.generator import timing
+from modgait.gait.cycle import timing
 from modgait.gait.params import decode, variable_names
-from modgait.gait.timeline import Timeline, targets_at
+from modgait.gait.timeline import targets_at
 from modgait.problem.config import ProblemConfig
 from modgait.problem.evaluator import Evaluator, cached_evaluator
 from modgait.robot.multibody import MultiBody
@@ -76,9 +77,11 @@ def build_trajectory(ev: Evaluator, x: NDArray[np.float64], rate_hz: float, metr
     robot, cfg = ev.robot, ev.cfg
     p = decode(x, robot.n_legs)
     tm = timing(p)
-    tl = Timeline.of(ev.schedule(x))
+    tl = ev.schedule(x).timeline()
     n_cycles = cycles if cycles is not None else default_cycles(tm.period_s, tl.eval_walk_s, cfg.sim.dt)
     duration = tl.walk_start_s + n_cycles * tm.period_s
+    if n_cycles >= tl.cycles:  # cover the evaluated window to its closing sample (the grid may round past nT)
+        duration = max(duration, tl.walk_start_s + tl.eval_walk_s)
     n = math.ceil(duration * rate_hz - 1e-9) + 1  # the last sample at or just past the end of the last cycle
     if n > MAX_SAMPLES:
         raise UserError(f"--rate/--cycles: {n} samples is too many (max {MAX_SAMPLES}); lower the rate or cycles")
@@ -94,6 +97,7 @@ def build_trajectory(ev: Evaluator, x: NDArray[np.float64], rate_hz: float, metr
         "params": dict(zip(variable_names(nl), [float(v) for v in x], strict=True)),
         "control_hz": cfg.sim.control_hz,
         "settle_s": tl.settle_s,
+        "startup_start_s": tl.startup_start_s,
         "walk_start_s": tl.walk_start_s,
         "eval_walk_s": tl.eval_walk_s,
         "swing_s": tm.swing_s.tolist(),
@@ -187,11 +191,15 @@ def replay_trajectory(traj: Trajectory, cfg: ProblemConfig | None = None, method
         raise UserError(f"replay: the trajectory's joints {traj.joint_names[:3]}... do not match the robot "
                         f"'{cfg.robot}' ({ev.robot.joint_names()[:3]}...)")
     dt = cfg.sim.dt
-    walk_start_s = float(traj.extra.get("walk_start_s", cfg.sim.settle_s + cfg.sim.ramp_s))
+    if "walk_start_s" not in traj.extra:
+        raise UserError("replay: the trajectory has no extra.walk_start_s (not exported by modgait "
+                        "export-trajectory); re-export it")
+    walk_start_s = float(traj.extra["walk_start_s"])
+    settle_s = float(traj.extra.get("settle_s", 0.0))
     last = float(traj.t_s[-1])
-    window = float(traj.extra.get("eval_walk_s", last - walk_start_s))
+    window = float(traj.extra.get("eval_walk_s", last - walk_start_s - dt))
     walk_start = int(round(walk_start_s / dt))
-    want = walk_start + int(round(window / dt))
+    want = walk_start + int(round(window / dt)) + 1  # the window and the sample that closes it
     have = int(math.floor(last / dt + 1e-9)) + 1
     n = min(want, have)
     if n - walk_start < 2:
@@ -202,13 +210,13 @@ def replay_trajectory(traj: Trajectory, cfg: ProblemConfig | None = None, method
         q = traj.q_rad[k]  # the control grid is a subset of the file's samples
     else:
         q = resample(traj, grid, method)
-    m = ev.run_targets(q, walk_start, traj.period_s).metrics.to_dict()
+    m = ev.run_targets(q, walk_start, traj.period_s, startup_start=int(round(settle_s / dt))).metrics.to_dict()
     got = {k: float(m[k]) for k in (*OBJECTIVE_KEYS, "torque_violation")}
     rec = {**{k: float(v) for k, v in traj.objectives.items() if v is not None},
            "torque_violation": traj.torque_violation}
     dev = deviation(got, rec)
     within = all(dev.get(k, math.inf) <= REPLAY_RTOL for k in OBJECTIVE_KEYS)
-    return ReplayResult(traj.rate_hz, cfg.sim.control_hz, (n - walk_start) * dt, n == want, got, rec, dev,
+    return ReplayResult(traj.rate_hz, cfg.sim.control_hz, (n - 1 - walk_start) * dt, n == want, got, rec, dev,
                         within and n == want, m)
 
 

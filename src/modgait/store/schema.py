@@ -5,7 +5,7 @@ from __future__ import annotations
 import sqlite3
 from collections.abc import Sequence
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: start-up, fall and slip columns (issue 10's scoring)
 RUN_FILE = "run.sqlite"
 
 # Evaluation columns in DataFrame order (the store's SQL column `idx` is the DataFrame's `index`).
@@ -30,6 +30,11 @@ EVAL_COLUMNS: tuple[tuple[str, str], ...] = (
     ("clamped_targets", "INTEGER"),
     ("max_connector_force_n", "REAL"),
     ("max_bending_moment_nm", "REAL"),
+    ("max_torque_startup_nm", "REAL"),
+    ("startup_slip_m", "REAL"),
+    ("stance_slip_m_s", "REAL"),
+    ("leg_contact_share", "REAL"),
+    ("fall_violation", "REAL"),
     ("wall_s", "REAL"),
     ("metrics_json", "TEXT NOT NULL"),
     ("cv", "REAL NOT NULL"),
@@ -41,7 +46,8 @@ EVAL_COLUMNS: tuple[tuple[str, str], ...] = (
 BOOL_COLUMNS = ("feasible", "success", "fell")
 METRIC_FIELDS = ("status", "speed", "stability", "load", "torque_violation", "success", "fell", "peak_load",
                  "max_torque_nm", "distance_x_m", "distance_y_m", "duration_s", "clamped_targets",
-                 "max_connector_force_n", "max_bending_moment_nm", "message")
+                 "max_connector_force_n", "max_bending_moment_nm", "max_torque_startup_nm", "startup_slip_m",
+                 "stance_slip_m_s", "leg_contact_share", "fall_violation", "message")
 
 
 def sql_name(col: str) -> str:

@@ -40,6 +40,11 @@ def synthetic_front(n: int = 40, n_legs: int = 6, seed: int = 0, load_offset: fl
     df["clamped_targets"] = 0
     df["max_connector_force_n"] = 20 * df["peak_load"]
     df["max_bending_moment_nm"] = rng.uniform(2, 6, n)
+    df["max_torque_startup_nm"] = df["max_torque_nm"] * rng.uniform(0.6, 1.0, n)
+    df["startup_slip_m"] = rng.uniform(0.0, 0.008, n)
+    df["stance_slip_m_s"] = rng.uniform(0.002, 0.02, n)
+    df["leg_contact_share"] = 0.0
+    df["fall_violation"] = np.where(df["fell"], rng.uniform(0.1, 1.5, n), 0.0)
     df["wall_s"] = 0.1
     df["metrics_json"] = [json.dumps({"fell_reason": ""}) for _ in range(n)]
     return df
