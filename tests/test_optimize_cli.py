@@ -102,3 +102,19 @@ def test_resume_and_export(run_dir: Path, tmp_path: Path, monkeypatch: pytest.Mo
     assert code == 2 and "use parquet or csv" in err
     code, _, err = _cli(monkeypatch, capsys, "resume", str(tmp_path / "nope"))
     assert code == 2 and "no run at" in err
+
+
+def test_allow_falls_drops_the_fall_constraint(run_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    """Default: g = [torque, whole cycles, falling]; --allow-falls (the paper's setup): no fall constraint."""
+    out = tmp_path / "allow"
+    code, _, err = _cli(monkeypatch, capsys, "optimize", *TINY, "--generations", "0", "--allow-falls", "--out",
+                        str(out))  # the last --generations wins: the initial population only
+    assert code == 0, err
+    for folder, n, allowed in ((run_dir, 3, False), (out, 2, True)):
+        with RunStore(folder) as st:
+            df = st.evaluations()
+            assert st.problem().objectives.fall_constraint is not allowed
+        assert {len(json.loads(g)) for g in df["constraints_json"]} == {n}
+    fell = df[df["fell"] & (df["status"] == "ok")]
+    assert (fell["fall_violation"] > 0).all() and not (df["fall_violation"][~df["fell"]] > 0).any()

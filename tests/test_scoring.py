@@ -105,17 +105,13 @@ def test_the_step_climb_succeeds_though_a_shin_touches_the_riser():
 
 
 def test_a_shank_on_the_ground_is_recorded_not_a_fall():
+    """A climb whose shins touch the step (in the engine) during 3 % of the window still succeeds."""
     ev = Evaluator(problem(terrain={"kind": "step"}))
-    e = _evaluate(ev, "L=0.3,V=0.15,H=0.3,beta=0.51", keep=True)
-    tr = e.trace
-    touched = dataclasses.replace(tr, leg_contact=tr.leg_contact.copy())
-    w = tr.window()
-    touched.leg_contact[w.start:w.start + 100] = True
-    m = compute_metrics(touched, ev.geometry, ev.cfg.terrain, ev.cfg.objectives, 0, e.metrics.period_s,
-                        e.plan.schedule.n_settle)
-    assert not m.fell and m.success
-    assert m.leg_contact_share == pytest.approx(touched.leg_contact[w].mean()) and m.leg_contact_share >= 100 / (
-        w.stop - w.start)
+    e = _evaluate(ev, "L=0.25,V=0.15,H=0.3,beta=0.51", keep=True)
+    m, tr = e.metrics, e.trace
+    assert m.leg_contact_share == pytest.approx(tr.leg_contact[tr.window()].mean()) and m.leg_contact_share > 0.01
+    assert not tr.body_contact[e.plan.schedule.n_settle:].any()
+    assert m.success and not m.fell and m.torque_violation < 0
 
 
 def test_the_fallen_trot_is_infeasible_unless_falls_are_allowed():
