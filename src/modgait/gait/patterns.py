@@ -9,7 +9,7 @@ from modgait.core.errors import UserError
 
 @dataclass(frozen=True)
 class Pattern:
-    """A gait pattern: the touch-down phase of each leg (its stance begins; fraction of the cycle) and the duty range."""
+    """A gait pattern: each leg's touch-down phase (its stance begins; a fraction of the cycle), the duty range."""
 
     name: str
     phases: tuple[float, ...]

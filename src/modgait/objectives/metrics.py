@@ -14,6 +14,7 @@ from modgait.sim.trace import Trace, quat_to_mat
 from modgait.terrain.terrain import TerrainConfig
 
 PEAK_PERCENTILE = 99.0  # robust peak statistic (touch-down spikes are time-step artefacts, see docs)
+LOADED_SHARE = 0.1  # a foot is loaded when it carries this share of its standing load (W / n_legs) or more
 STABILITY_STRIDE = 4  # f_stability samples every 4th control step (60 Hz at 240 Hz); see docs/objectives.md
 
 
@@ -73,7 +74,7 @@ class Metrics:
     peak_bending_nm: list[float] = field(default_factory=list)
     max_torque_startup_nm: float = 0.0  # max demanded |tau| during the start-up (max_torque_nm covers it)
     max_torque_walk_nm: float = 0.0  # ... and over the walking window alone
-    startup_slip_m: float = 0.0  # largest horizontal slide of a foot in contact during the start-up
+    startup_slip_m: float = 0.0  # largest horizontal slide of a loaded foot during the start-up
     stance_slip_m_s: float = 0.0  # mean horizontal slip speed of the feet in contact over the window
     leg_contact_share: float = 0.0  # share of window samples with a shank (non-foot leg part) on the terrain
     fall_violation: float = 0.0  # > 0 iff fell: earliness (1 - t_fall / t_motion) + depth (docs/objectives.md)
@@ -134,13 +135,14 @@ def bending_moment(tr: Trace) -> np.ndarray:
     return np.asarray(np.sqrt(np.maximum(m2 - ma * ma, 0.0)))
 
 
-def contact_slip_velocity(tr: Trace, geo: Geometry, sl: slice) -> tuple[np.ndarray, np.ndarray]:
+def contact_slip_velocity(tr: Trace, geo: Geometry, sl: slice,
+                          min_load_n: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Horizontal velocity (T-1, n_legs, 2) of each foot's contact point between samples of `sl`, and where it counts.
 
     The contact point is the bottom of the foot sphere, r below its centre; its (material) velocity is the
     centre's plus omega x (-r z), omega the foot body's angular velocity from its frame's rotation between the
     samples. So a foot rolling on the ground does not count as slip, one sliding does. It counts where the
-    foot is in contact at both samples.
+    foot is in contact at both samples, pressing on the ground with at least `min_load_n`.
     """
     p = tr.foot_pos[sl]
     rot = quat_to_mat(tr.joint_quat[sl][:, list(geo.foot_joint)])
@@ -150,7 +152,7 @@ def contact_slip_velocity(tr: Trace, geo: Geometry, sl: slice) -> tuple[np.ndarr
     wy = 0.5 * (d[..., 0, 2] - d[..., 2, 0]) / tr.dt
     r = geo.foot_radius_m
     slip = np.stack([v[..., 0] - r * wy, v[..., 1] + r * wx], axis=-1)  # omega x (-r z) = (-r wy, r wx)
-    c = tr.foot_contact[sl]
+    c = tr.foot_contact[sl] & (-tr.foot_force[sl][..., 2] >= min_load_n)  # foot_force: of the foot on the ground
     return slip, c[1:] & c[:-1]
 
 
@@ -161,14 +163,16 @@ def stance_slip(tr: Trace, geo: Geometry) -> float:
 
 
 def largest_slide(tr: Trace, geo: Geometry, start: int, stop: int) -> float:
-    """Largest horizontal slide (m) of a foot while in contact between samples start and stop.
+    """Largest horizontal slide (m) of a loaded foot between samples start and stop.
 
-    Per foot and per stretch of uninterrupted contact: the largest distance its contact point slipped from
-    where the stretch began (slip velocity integrated over the stretch).
+    Per foot and per stretch of uninterrupted loaded contact (at least LOADED_SHARE of its standing load, so a
+    foot that is lifting off or touching down does not count until it carries weight): the largest distance
+    its contact point slipped from where the stretch began (slip velocity integrated over the stretch).
     """
     if stop - start < 2:
         return 0.0
-    v, on = contact_slip_velocity(tr, geo, slice(start, stop))
+    loaded = LOADED_SHARE * geo.weight_n / tr.foot_pos.shape[1]
+    v, on = contact_slip_velocity(tr, geo, slice(start, stop), loaded)
     disp = np.cumsum(np.where(on[..., None], v * tr.dt, 0.0), axis=0)
     idx = np.arange(on.shape[0])[:, None]
     last_break = np.maximum.accumulate(np.where(on, -1, idx), axis=0)  # the latest sample out of contact
