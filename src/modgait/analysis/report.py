@@ -43,8 +43,14 @@ def hover_text(row: pd.Series, params: Sequence[str]) -> str:
     vv = " ".join(f"{row[c]:.3f}" for c in params if c.startswith("V"))
     return (f"<b>eval {int(row['eval_id'])}</b> ({'successful' if bool(row['success']) else 'failed'})<br>"
             f"speed {row['speed']:.3f} · stability {row['stability']:.3f} · load {row['load']:.3f}<br>"
-            f"peak load {row['peak_load']:.3f} · max |tau| {row['max_torque_nm']:.2f} N m<br>"
+            f"peak load {row['peak_load']:.3f} · max |tau| {row['max_torque_nm']:.2f} N m{_slip(row)}<br>"
             f"L (m): {lv}<br>V (m/s): {vv}<br>H {row['H']:.3f} m · beta {row['beta']:.3f}")
+
+
+def _slip(row: pd.Series) -> str:
+    """' · stance slip X mm/s' when the run recorded it."""
+    v = row.get("stance_slip_m_s")
+    return f" · stance slip {1000 * float(v):.1f} mm/s" if v is not None and pd.notna(v) else ""
 
 
 def report_data(pareto: pd.DataFrame, variables: Sequence[str], curves: Sequence[dict[str, Any]] | None,
