@@ -44,13 +44,18 @@ def _report(summary: Any, json_out: bool) -> None:
     if json_out:
         print(json.dumps(summary.to_json()))
         return
-    from modgait.optimize.artefacts import summary_table  # deferred: pandas
+    from modgait.optimize.artefacts import next_commands, summary_table  # deferred: pandas
     from modgait.store.runstore import RunStore  # deferred: pandas
 
     console = Console()
     with RunStore(summary.run_dir) as st:
         console.print(summary_table(st, summary))
+        knee, cmds = next_commands(st, summary.objectives)
     console.print(f"run: {summary.run_dir}  (run.sqlite, pareto.csv, pareto.png, summary.md)")
+    if cmds:
+        print(f"next, on the knee point (eval {knee}):")
+        for c in cmds:
+            print(f"  {c}")
 
 
 @app.command()
@@ -80,6 +85,8 @@ def optimize(
     out: Annotated[Path | None, typer.Option("--out", help="run folder (default runs/<robot>-<gait>-<terrain>-"
                                              "s<seed>)")] = None,
     json_out: JsonOpt = False, no_progress: NoProgressOpt = False,
+    force: Annotated[bool, typer.Option("--force", help="write into a folder that holds other files but no run "
+                                        "(its pareto.csv, pareto.png, summary.md are replaced)")] = False,
 ) -> None:
     """Optimise gait parameters with NSGA-III into a resumable run folder (SQLite, Pareto CSV/PNG, summary)."""
     from modgait.optimize.run import run_optimization  # deferred: pandas, pymoo
@@ -94,7 +101,7 @@ def optimize(
     if out is None:
         p = cfg.problem
         out = Path("runs") / f"{Path(p.robot).stem}-{p.gait.pattern}-{p.terrain.kind}-s{cfg.seed}"
-    summary = run_optimization(cfg, out, progress=not no_progress)
+    summary = run_optimization(cfg, out, progress=not no_progress, force=force)
     if summary.reused:
         print(f"{out} already holds this run, complete; nothing was re-run", file=sys.stderr)
     _report(summary, json_out)

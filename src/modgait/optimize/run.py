@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import importlib.metadata
 import logging
 import platform
@@ -14,8 +13,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydantic import ValidationError
 
 from modgait.core.errors import UserError
+from modgait.core.outputs import check_output_folder
+from modgait.core.validation import format_validation_error
 from modgait.gait.params import variable_names
 from modgait.optimize.algorithm import GaitProblem, setup_algorithm
 from modgait.optimize.artefacts import ensure_artefacts, write_artefacts
@@ -34,6 +36,7 @@ from modgait.optimize.runners import Runner, make_runner
 from modgait.optimize.summary import RunSummary, summarise
 from modgait.problem.evaluator import Evaluator, cached_evaluator
 from modgait.problem.optimize_config import RUNTIME_FIELDS, OptimizeConfig
+from modgait.robot.identity import robot_identity
 from modgait.sim.base import get_backend
 from modgait.store.runstore import RunStore, RunWriter
 
@@ -47,16 +50,6 @@ def _version(dist: str) -> str | None:
         return None
 
 
-def _robot_hash(cfg: OptimizeConfig) -> str | None:
-    robot = cfg.problem.robot
-    if not robot.endswith(".toml"):
-        return None
-    try:
-        return hashlib.sha256(Path(robot).read_bytes()).hexdigest()
-    except OSError as exc:
-        raise UserError(f"robot: cannot read {robot}: {exc.strerror}") from None
-
-
 def run_meta(cfg: OptimizeConfig) -> dict[str, Any]:
     """Provenance of a run: seed, package and engine versions, host, creation time."""
     dists = ["modgait", "numpy", "pymoo", "mujoco", "pydantic", "pandas"]
@@ -68,7 +61,7 @@ def run_meta(cfg: OptimizeConfig) -> dict[str, Any]:
     versions["python"] = platform.python_version()
     return {"seed": cfg.seed, "versions": versions, "host": socket.gethostname(), "platform": platform.platform(),
             "created": datetime.now(UTC).isoformat(timespec="seconds"), "argv": sys.argv[1:],
-            "robot_sha256": _robot_hash(cfg)}
+            "robot": robot_identity(cfg.problem.robot)}
 
 
 def _evaluator(cfg: OptimizeConfig) -> Evaluator:
@@ -77,16 +70,17 @@ def _evaluator(cfg: OptimizeConfig) -> Evaluator:
     return cached_evaluator(cfg.problem)
 
 
-def run_optimization(cfg: OptimizeConfig, out_dir: Path, progress: bool = True) -> RunSummary:
+def run_optimization(cfg: OptimizeConfig, out_dir: Path, progress: bool = True, force: bool = False) -> RunSummary:
     """Run NSGA-III for cfg into out_dir (run.sqlite, pareto.csv, pareto.png, summary.md).
 
     A folder that already holds the identical run, complete, is left untouched and its summary returned
-    (`reused`); any other run in the folder is an error (nothing is overwritten).
+    (`reused`); any other run in the folder is an error (nothing is overwritten), and so is a folder that holds
+    other files but no run, unless `force`.
     """
     t0 = time.perf_counter()
-    out_dir = Path(out_dir)
+    out_dir = check_output_folder(Path(out_dir), "--out")
     ev = _evaluator(cfg)
-    state = plan_folder(cfg, out_dir)
+    state = plan_folder(cfg, out_dir, force)
     if state == "running":
         raise UserError(f"--out: {out_dir} holds an unfinished run of these settings; continue it with "
                         f"`modgait resume {out_dir}`")
@@ -121,9 +115,7 @@ def resume_run(run_dir: Path, progress: bool = True, overrides: dict[str, Any] |
         cfg = store.optimize_config()
         if overrides:
             cfg = _with_runtime(cfg, overrides)
-        stored_hash = store.meta().get("robot_sha256")
-        if stored_hash is not None and _robot_hash(cfg) != stored_hash:
-            raise UserError(f"robot: {cfg.problem.robot} changed since the run started; restore it or start a new run")
+        store.check_robot()  # an edited robot TOML or catalogue would mix two robots in one run
         ev = _evaluator(cfg)
         if store.is_complete():
             ensure_artefacts(store)
@@ -159,7 +151,10 @@ def _with_runtime(cfg: OptimizeConfig, overrides: dict[str, Any]) -> OptimizeCon
         data.pop("scheduler")
         data.pop("dask_local")
     data.update(given)
-    return OptimizeConfig.model_validate(data)
+    try:
+        return OptimizeConfig.model_validate(data)
+    except ValidationError as exc:
+        raise UserError(format_validation_error(exc, "resume")) from None
 
 
 def _ask(algo: Any, generation: int, first_id: int, timings: Timings) -> Generation | None:

@@ -6,12 +6,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, Field, ValidationError, field_validator, model_validator
 
 from modgait.core.errors import UserError
-from modgait.core.validation import format_validation_error, read_toml
+from modgait.core.validation import STRICT, format_validation_error, read_toml
 from modgait.gait.params import GaitBounds
 from modgait.objectives.metrics import ObjectiveSettings
+from modgait.robot.identity import resolve_robot_spec
 from modgait.sim.base import SimSettings
 from modgait.terrain.terrain import TerrainConfig
 
@@ -21,7 +22,7 @@ STEP_SIM_DEFAULTS = {"cycles": 8.0, "max_walk_s": 20.0}  # climbing a step needs
 class GaitConfig(BaseModel):
     """Gait pattern by name (trot, tripod, tetrapod, wave, custom) and search bounds."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
     pattern: str = "tripod"
     phases: tuple[float, ...] | None = Field(default=None, description="custom pattern: phase per leg")
@@ -31,7 +32,7 @@ class GaitConfig(BaseModel):
 class ProblemConfig(BaseModel):
     """What one evaluation (and an optimisation) is about."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
     @model_validator(mode="before")
     @classmethod
@@ -55,6 +56,12 @@ class ProblemConfig(BaseModel):
     terrain: TerrainConfig = TerrainConfig()
     sim: SimSettings = SimSettings()
     objectives: ObjectiveSettings = ObjectiveSettings()
+
+    @field_validator("robot")
+    @classmethod
+    def _absolute_robot(cls, v: str) -> str:
+        """A robot TOML is stored by its absolute path: a relative one would name another file elsewhere."""
+        return resolve_robot_spec(v)
 
 
 def parse_problem(data: dict[str, Any], source: str) -> ProblemConfig:

@@ -5,24 +5,28 @@ from __future__ import annotations
 import importlib
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import AliasChoices, BaseModel, ConfigDict, Field, field_validator
+from pydantic import AliasChoices, BaseModel, Field, field_validator
 
 from modgait.core.errors import UserError
+from modgait.core.validation import STRICT
 from modgait.robot.multibody import MultiBody
 from modgait.sim.trace import Trace
 from modgait.terrain.terrain import TerrainConfig
+
+MAX_WALK_S = 120.0  # the longest walking window one evaluation may simulate
+ContactName = Literal["fast", "reference"]  # MuJoCo contact models (sim/mjcf.CONTACT_MODELS, docs/engines.md)
 
 
 class SimSettings(BaseModel):
     """Simulation settings shared by every backend."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
-    control_hz: float = Field(default=240.0, gt=0, le=2000)
+    control_hz: float = Field(default=240.0, ge=50, le=2000, description="a leg servo loop: 50 .. 2000 Hz")
     substeps: int = Field(default=1, ge=1, le=16, description="physics steps per control step")
     settle_s: float = Field(default=0.5, ge=0, le=10, description="standing still before the gait starts")
     startup_hold_s: float = Field(default=0.5, ge=0, le=10, validation_alias=AliasChoices("startup_hold_s", "ramp_s"),
@@ -32,8 +36,10 @@ class SimSettings(BaseModel):
                                       "lasts the leg's swing time t_sw,i, at most this)")
     cycles: float = Field(default=2.0, ge=1, le=20, description="whole gait cycles to simulate (fewer when they "
                           "do not fit max_walk_s)")
-    max_walk_s: float = Field(default=20.0, gt=0, le=120, description="cap on the walking window")
-    chunk: int = Field(default=16, ge=1, le=1024, description="rollouts per engine call (memory bound)")
+    max_walk_s: float = Field(default=20.0, gt=0, le=MAX_WALK_S, description="cap on the walking window")
+    chunk: int = Field(default=16, ge=1, le=1024, description="MuJoCo: gaits in flight at once (memory bound)")
+    contact: ContactName = Field(default="reference", description="MuJoCo contact model: fast | reference "
+                                 "(the model before the fast one, kept for comparison); PyBullet has one")
 
     @field_validator("cycles")
     @classmethod
