@@ -24,7 +24,7 @@ CLI = [sys.executable, "-m", "modgait", "deploy"]
 def exported(tmp_path_factory):
     """A quadruped trot exported at 100 Hz (a gait that stands: deploy re-simulates it without --force)."""
     ev = Evaluator(ProblemConfig(robot="quadruped", gait={"pattern": "trot"}, sim={"cycles": 1.0}))
-    x = parse_params(4, ev.default_x(), "L=0.1,V=0.15,beta=0.6", None)
+    x = parse_params(4, ev.default_x(), "L=0.1,V=0.15,H=0.12,beta=0.6", None)
     traj = build_trajectory(ev, x, 100.0, ev.evaluate(x[None])[0].metrics.to_dict())
     path = tmp_path_factory.mktemp("deploy") / "t.json"
     save_trajectory(traj, path)

@@ -33,7 +33,7 @@ from modgait.testing.synthetic import synthetic_trajectory, unsimulated_feasibil
 from tests.cli_support import run_cli
 
 CLI = [sys.executable, "-m", "modgait"]
-GAIT = "L=0.1,V=0.15,beta=0.6"  # a quadruped trot that stands (7.5 N m peak), 4.35 s at 100 Hz
+GAIT = "L=0.1,V=0.15,H=0.12,beta=0.6"  # a quadruped trot that stands (6.84 N m peak, start-up included), 5.67 s at 100 Hz
 QUAD = Path(__file__).resolve().parents[1] / "src" / "modgait" / "robot" / "presets" / "quadruped.toml"
 
 
@@ -185,12 +185,13 @@ def test_deploy_rederives_torque_from_the_robot_not_the_file(tmp_path: Path) -> 
     heavy = tmp_path / "heavy.toml"
     heavy.write_text(QUAD.read_text().replace('body = "body_quad"', 'body = "body_quad"\npayload_kg = 5.0'))
     traj = _export(str(heavy))
-    assert traj.torque_violation > 0  # 28 N m demanded of 12 N m motors
+    assert traj.torque_violation > 0  # 13.1 N m demanded of 12 N m motors (in the start-up)
     traj.constraint["torque_violation"] = -1.0  # the file says feasible: deploy must not believe it
+    traj.fell, traj.success = False, True  # (the heavy robot falls in its start-up; the forgery hides that too)
     path = tmp_path / "forged.json"
     save_trajectory(traj, path)
     msg = _one_line_error(_deploy_cli(path, "--dry-run"))
-    assert "demands 2" in msg and "N m at t=" in msg and "above the allowed 12 N m (the motor's peak torque" in msg
+    assert "demands 13.1" in msg and "N m at t=" in msg and "above the allowed 12 N m (the motor's peak torque" in msg
     assert "re-simulated in mujoco" in msg and "torque_violation (-1) is not trusted" in msg
     res = _deploy_cli(path, "--dry-run", "--force")
     assert res.returncode == 0 and "deployed anyway (--force)" in res.stderr
@@ -201,7 +202,7 @@ def test_rederived_demand_does_not_depend_on_the_files_start_time(gait: Trajecto
     a, b = demanded_torque(gait), demanded_torque(late)  # not 5000 s of standing first
     assert np.allclose(a["peak_torque_nm"], b["peak_torque_nm"], rtol=1e-6) and not a["fell"] and not b["fell"]
     assert np.allclose(np.array(b["peak_time_s"]) - 5000.0, a["peak_time_s"])
-    assert max(a["peak_torque_nm"]) == pytest.approx(7.52, abs=0.01)  # the recorded window's 7.52 N m
+    assert max(a["peak_torque_nm"]) == pytest.approx(6.84, abs=0.01)  # the evaluation's max_torque_nm, 6.8407 N m
 
 
 # ---------------------------------------------------------------------------------------------- item 4

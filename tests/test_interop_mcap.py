@@ -147,7 +147,7 @@ def test_joint_channels_match_the_simulation(exported, evaluation) -> None:
     tau = np.array([[j.effort for j in m.joints] for _, m in states])
     np.testing.assert_array_equal(tau, tr.tau_demand)
     q = np.array([[j.position for j in m.joints] for _, m in states])
-    np.testing.assert_array_equal(q[1:], tr.q[:-1])  # the state the sensors of each step read
+    np.testing.assert_array_equal(q, tr.q)  # sample t: the state at the start of control step t (docs/objectives.md)
     np.testing.assert_allclose(q[0], ev.q_stand, atol=1e-12)
 
 
