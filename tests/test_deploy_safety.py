@@ -33,7 +33,7 @@ from modgait.testing.synthetic import synthetic_trajectory, unsimulated_feasibil
 from tests.cli_support import run_cli
 
 CLI = [sys.executable, "-m", "modgait"]
-GAIT = "L=0.1,V=0.15,H=0.12,beta=0.6"  # a quadruped trot that stands (6.84 N m peak, start-up included), 5.67 s at 100 Hz
+GAIT = "L=0.1,V=0.15,H=0.12,beta=0.6"  # a quadruped trot that stands (6.84 N m peak, start-up included), 5.67 s
 QUAD = Path(__file__).resolve().parents[1] / "src" / "modgait" / "robot" / "presets" / "quadruped.toml"
 
 

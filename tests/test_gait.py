@@ -81,8 +81,9 @@ def test_ik_round_trip_within_1mm_and_unreachable_counted():
         assert np.all(qf >= ranges[:, 0] - 1e-12) and np.all(qf <= ranges[:, 1] + 1e-12)
     feet = np.array([leg.stand_foot_base for leg in robot.legs])[None].repeat(3, axis=0)
     feet[1, 0, 0] += 5.0
-    _, clamped = robot_ik(robot, feet)
+    _, clamped, error = robot_ik(robot, feet)
     assert clamped.sum() == 1
+    assert error[1, 0] > 4.0 and error[~clamped].max() < 1e-9  # how far the clamped foot stays from its target
 
 
 def test_standing_pose_reaches_nominal_feet():
@@ -171,6 +172,6 @@ def test_start_up_moves_no_foot_on_the_ground(name):
         first, _ = foot_offsets(np.zeros(1), p, pat)
         assert np.abs(off[-1] - first[0]).max() < 1e-9  # at walk_start the feet are where the gait has them
         assert (~grounded).any(axis=0).all()  # every leg stepped (lifted)
-        q, _ = targets_at(robot, pat, p, np.arange(sched.n_steps) * sched.dt, tl)
+        q, _, _ = targets_at(robot, pat, p, np.arange(sched.n_steps) * sched.dt, tl)
         for k in (sched.n_settle, sched.walk_start):  # the targets join the standing pose and the gait
             assert np.abs(q[k] - q[k - 1]).max() < 0.01, (name, k)

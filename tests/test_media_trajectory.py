@@ -30,7 +30,7 @@ def test_targets_at_control_rate_are_the_plan() -> None:
     from modgait.gait.params import decode
 
     t = np.arange(plan.q_target.shape[0]) * cfg.sim.dt
-    q, clamped = targets_at(ev.robot, ev.pattern, decode(src.x, 6), t, plan.schedule.timeline())
+    q, clamped, _ = targets_at(ev.robot, ev.pattern, decode(src.x, 6), t, plan.schedule.timeline())
     assert np.abs(q - plan.q_target).max() < 1e-12
     assert int(clamped.sum()) == plan.clamped
 

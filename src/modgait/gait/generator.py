@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from modgait.gait.cycle import Timing, foot_offsets, timing
+from modgait.gait.ik import ik_error_p99
 from modgait.gait.params import GaitParams
 from modgait.gait.patterns import Pattern
 from modgait.gait.startup import Startup, plan_startup
@@ -88,11 +89,13 @@ class JointPlan:
     clamped: int  # number of (step, leg) targets clamped to the workspace
     schedule: Schedule
     timing: Timing
+    ik_error_m: float = 0.0  # p99 distance between planned and reachable foot positions (m)
 
 
-def plan_joints(robot: MultiBody, pattern: Pattern, p: GaitParams, sched: Schedule) -> JointPlan:
+def plan_joints(robot: MultiBody, pattern: Pattern, p: GaitParams, sched: Schedule,
+                q_stand: NDArray[np.float64] | None = None) -> JointPlan:
     """Joint targets on the control grid: stand, step into the gait, then walk (timeline.targets_at, sampled)."""
     t = np.arange(sched.n_steps, dtype=np.float64) * sched.dt
-    q, clamped = targets_at(robot, pattern, p, t, sched.timeline())
+    q, clamped, error = targets_at(robot, pattern, p, t, sched.timeline(), q_stand)
     _, swing = foot_offsets(np.arange(sched.n_walk, dtype=np.float64) * sched.dt, p, pattern)
-    return JointPlan(q, swing, int(clamped.sum()), sched, timing(p))
+    return JointPlan(q, swing, int(clamped.sum()), sched, timing(p), ik_error_p99(error))

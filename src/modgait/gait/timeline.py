@@ -31,9 +31,10 @@ class Timeline:
         return self.walk_start_s - self.startup.duration_s
 
 
-def targets_at(robot: MultiBody, pattern: Pattern, p: GaitParams, t: NDArray[np.float64],
-               tl: Timeline) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-    """Joint targets (len(t), n_joints) at arbitrary times and the clamp mask (len(t), n_legs).
+def targets_at(robot: MultiBody, pattern: Pattern, p: GaitParams, t: NDArray[np.float64], tl: Timeline,
+               q_stand: NDArray[np.float64] | None = None
+               ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.float64]]:
+    """Joint targets (len(t), n_joints), the clamp mask and the planned-vs-reachable foot distance (len(t), n_legs).
 
     The standing pose before ``settle_s``, the standing feet until the start-up begins, the start-up steps
     (gait/startup.py), then the gait from ``walk_start_s``. The evaluation's plan is this function sampled
@@ -45,8 +46,10 @@ def targets_at(robot: MultiBody, pattern: Pattern, p: GaitParams, t: NDArray[np.
     off = tl.startup.offsets(t - tl.startup_start_s, gait_off)
     walk = t >= tl.walk_start_s
     off = np.where(walk[:, None, None], gait_off, off)
-    q, clamped = robot_ik(robot, stand_feet[None] + off)
+    stand = standing_pose(robot) if q_stand is None else q_stand
+    q, clamped, error = robot_ik(robot, stand_feet[None] + off, stand)
     settle = t < tl.settle_s
-    q[settle] = standing_pose(robot)
+    q[settle] = stand
     clamped[settle] = False
-    return q, clamped
+    error[settle] = 0.0
+    return q, clamped, error

@@ -66,6 +66,7 @@ class Metrics:
     distance_y_m: float
     duration_s: float
     clamped_targets: int = 0
+    ik_error_m: float = 0.0  # p99 distance between planned and reachable foot positions (0.1 um resolution)
     period_s: float = float("nan")  # gait cycle period T
     cycles_evaluated: float = 0.0  # walking window / T
     cycle_violation: float = 0.0  # min_cycles - cycles_evaluated (<= 0: enough of the gait was simulated)
@@ -95,14 +96,14 @@ class Metrics:
 FAILED_VIOLATION = 1.0e3
 
 
-def failed_metrics(status: str, message: str, clamped: int = 0) -> Metrics:
+def failed_metrics(status: str, message: str, clamped: int = 0, ik_error_m: float = 0.0) -> Metrics:
     """Finite worst-case record for a simulation that failed (never NaN into the optimiser)."""
     nan = float("nan")
     return Metrics(status, failed_value("speed"), failed_value("stability"), failed_value("load"),
-                   FAILED_VIOLATION, nan, nan, True, False, 0.0, 0.0, 0.0, clamped,
-                   cycle_violation=FAILED_VIOLATION, max_torque_startup_nm=nan, max_torque_walk_nm=nan,
-                   startup_slip_m=nan, stance_slip_m_s=nan, leg_contact_share=nan, fall_violation=FAILED_VIOLATION,
-                   message=message)
+                    FAILED_VIOLATION, nan, nan, True, False, 0.0, 0.0, 0.0, clamped,
+                    ik_error_m=round(float(ik_error_m), 7), cycle_violation=FAILED_VIOLATION,
+                    max_torque_startup_nm=nan, max_torque_walk_nm=nan, startup_slip_m=nan, stance_slip_m_s=nan,
+                    leg_contact_share=nan, fall_violation=FAILED_VIOLATION, message=message)
 
 
 def speed(tr: Trace, s: ObjectiveSettings) -> tuple[float, float, float]:
@@ -246,15 +247,17 @@ def whole_cycles(window_s: float, period_s: float, dt: float) -> float:
 
 
 def compute_metrics(tr: Trace, geo: Geometry, terrain: TerrainConfig, s: ObjectiveSettings,
-                    clamped: int = 0, period_s: float | None = None, startup_start: int | None = None) -> Metrics:
+                    clamped: int = 0, period_s: float | None = None, startup_start: int | None = None,
+                    ik_error_m: float = 0.0) -> Metrics:
     """All objectives, constraints and recorded metrics of one evaluation.
 
     period_s: the gait's T (None: no gait); startup_start: the first sample of the start-up (None: there is
-    none, the commanded motion begins at walk_start). Objectives are over the walking window; the torque
-    constraint and the fall check over the whole commanded motion.
+    none, the commanded motion begins at walk_start); clamped, ik_error_m: what the planner could not reach.
+    Objectives are over the walking window; the torque constraint and the fall check over the whole commanded
+    motion.
     """
     if tr.status != "ok":
-        return failed_metrics(tr.status, tr.message, clamped)
+        return failed_metrics(tr.status, tr.message, clamped, ik_error_m)
     s0 = tr.walk_start if startup_start is None else int(startup_start)
     w = tr.window()
     f_speed, dx, dy = speed(tr, s)
@@ -270,7 +273,7 @@ def compute_metrics(tr: Trace, geo: Geometry, terrain: TerrainConfig, s: Objecti
     fl = fall(tr, geo, s, s0)
     vals = [f_speed, f_stab, float(load_t.mean()), tau_all]
     if not np.all(np.isfinite(vals)):
-        return failed_metrics("diverged", "non-finite objective", clamped)
+        return failed_metrics("diverged", "non-finite objective", clamped, ik_error_m)
     duration = (tr.window_end - tr.walk_start) * tr.dt
     cycles = whole_cycles(duration, period_s, tr.dt) if period_s else float("nan")
     peak_f = np.percentile(force, PEAK_PERCENTILE, axis=0)
@@ -294,6 +297,7 @@ def compute_metrics(tr: Trace, geo: Geometry, terrain: TerrainConfig, s: Objecti
         distance_y_m=dy,
         duration_s=float(duration),
         clamped_targets=int(clamped),
+        ik_error_m=round(float(ik_error_m), 7),
         period_s=float(period_s) if period_s else float("nan"),
         cycles_evaluated=cycles,
         cycle_violation=float(s.min_cycles - cycles) if period_s else 0.0,

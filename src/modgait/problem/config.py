@@ -12,6 +12,7 @@ from modgait.core.errors import UserError
 from modgait.core.validation import STRICT, format_validation_error, read_toml
 from modgait.gait.params import GaitBounds
 from modgait.objectives.metrics import ObjectiveSettings
+from modgait.problem.robustness import RobustnessConfig, parse_distribution
 from modgait.robot.identity import resolve_robot_spec
 from modgait.sim.base import SimSettings
 from modgait.terrain.terrain import TerrainConfig
@@ -56,12 +57,26 @@ class ProblemConfig(BaseModel):
     terrain: TerrainConfig = TerrainConfig()
     sim: SimSettings = SimSettings()
     objectives: ObjectiveSettings = ObjectiveSettings()
+    robustness: RobustnessConfig = RobustnessConfig()  # the world distribution; used only when asked for
 
     @field_validator("robot")
     @classmethod
     def _absolute_robot(cls, v: str) -> str:
         """A robot TOML is stored by its absolute path: a relative one would name another file elsewhere."""
         return resolve_robot_spec(v)
+
+
+# Simulation settings added after results were first stored, with the value a result stored without them was
+# simulated with: a run store or trajectory file from before sim.contact used the reference contact model.
+STORED_SIM_DEFAULTS: dict[str, Any] = {"contact": "reference"}
+
+
+def stored_problem(data: Any) -> Any:
+    """A problem dict read back from a run store or a trajectory file, with the settings it predates set to what
+    it was simulated with (STORED_SIM_DEFAULTS), so that it still means the simulation that made its results."""
+    if isinstance(data, dict) and isinstance(data.get("sim"), dict):
+        return {**data, "sim": {**STORED_SIM_DEFAULTS, **data["sim"]}}
+    return data
 
 
 def parse_problem(data: dict[str, Any], source: str) -> ProblemConfig:
@@ -95,6 +110,19 @@ def read_config(path: Path | None) -> ConfigFile | None:
     data = raw.get("problem", raw) if isinstance(raw.get("problem"), dict) else raw
     problem = {k: v for k, v in data.items() if k not in ("optimize",)}
     return ConfigFile(problem, raw.get("optimize", {}), str(path), path.parent)
+
+
+def read_distribution(path: Path) -> RobustnessConfig:
+    """The [robustness] table of a config file (alone: another world distribution for a stored run)."""
+    cf = read_config(path)
+    assert cf is not None
+    other = sorted(k for k in cf.problem if k != "robustness")
+    if "robustness" not in cf.problem:
+        raise UserError(f"--config: {path} has no [robustness] table (the world distribution)")
+    if other:
+        raise UserError(f"--config: {path} may hold only a [robustness] table here (the run fixes the problem); "
+                        f"remove '{other[0]}'")
+    return parse_distribution(cf.problem["robustness"], str(path))
 
 
 def load_problem(path: Path) -> ProblemConfig:

@@ -32,7 +32,7 @@ from modgait.core.validation import format_validation_error
 from modgait.gait.cycle import timing
 from modgait.gait.params import decode, variable_names
 from modgait.gait.timeline import targets_at
-from modgait.problem.config import ProblemConfig
+from modgait.problem.config import ProblemConfig, stored_problem
 from modgait.problem.evaluator import Evaluator, cached_evaluator
 from modgait.robot.assembly import build_robot
 from modgait.robot.identity import check_robot_identity, resolve_robot_spec, robot_identity
@@ -88,7 +88,7 @@ def build_trajectory(ev: Evaluator, x: NDArray[np.float64], rate_hz: float, metr
     if n > MAX_SAMPLES:
         raise UserError(f"--rate/--cycles: {n} samples is too many (max {MAX_SAMPLES}); lower the rate or cycles")
     t = np.arange(n, dtype=float) / rate_hz
-    q, clamped = targets_at(robot, ev.pattern, p, t, tl)
+    q, clamped, _ = targets_at(robot, ev.pattern, p, t, tl, ev.q_stand)
     lim, per_joint = _limits(robot)
     nl = robot.n_legs
     extra: dict[str, Any] = {
@@ -149,7 +149,7 @@ def problem_of(traj: Trajectory) -> ProblemConfig:
         raise UserError("replay: the trajectory has no extra.problem (not exported by modgait "
                         "export-trajectory); re-export it")
     try:
-        return ProblemConfig.model_validate(prob)
+        return ProblemConfig.model_validate(stored_problem(prob))
     except ValidationError as exc:
         raise UserError(format_validation_error(exc, "trajectory extra.problem")) from None
 
