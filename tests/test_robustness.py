@@ -202,13 +202,13 @@ def test_latency_and_noise_are_in_the_commands_the_engine_gets(ev):
     # the commands the engine got (from the demanded torque tau = kp (c - q) - kd qd): planned, shifted, noisy
     kp, kd = rob.gains()
 
-    def commands(tr):
-        return tr.q[:-1] + (tr.tau_demand[1:] + kd * tr.qd[:-1]) / kp
+    def commands(tr):  # sample t: the state at the start of control step t and the torque demanded from it
+        return tr.q + (tr.tau_demand + kd * tr.qd) / kp
 
-    assert np.allclose(commands(late)[5:], plan.q_target[1:-5], atol=1e-9)
+    assert np.allclose(commands(late)[5:], plan.q_target[:-5], atol=1e-9)
     noisy = nominal_world(rob, command_noise_rad=0.02, seed=11)
     tr = ev.backend.simulate([world_commands(plan.q_target, dt, noisy)], [0], 1, worlds=[noisy])[0]
-    e = commands(tr) - plan.q_target[1:]
+    e = commands(tr) - plan.q_target
     assert e.std() == pytest.approx(0.02, rel=0.02) and abs(e.mean()) < 5e-4
     assert np.array_equal(world_commands(plan.q_target, dt, noisy), world_commands(plan.q_target, dt, noisy))
 

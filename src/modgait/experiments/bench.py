@@ -41,7 +41,7 @@ def bench_problem(engine: str, seconds: float, contact: str | None = None) -> Pr
 
     contact: the MuJoCo contact model (sim.contact; None = the default).
     """
-    sim = SimSettings.model_validate({"cycles": 20.0, "max_walk_s": seconds, "settle_s": 0.0, "ramp_s": 0.25,
+    sim = SimSettings.model_validate({"cycles": 20.0, "max_walk_s": seconds, "settle_s": 0.0, "startup_hold_s": 0.25,
                                       **({} if contact is None else {"contact": contact})})
     return ProblemConfig(robot="hexapod", engine=engine, gait={"pattern": "tripod"}, sim=sim)  # type: ignore[arg-type]
 

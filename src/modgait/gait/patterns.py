@@ -17,7 +17,7 @@ from modgait.core.errors import UserError
 
 @dataclass(frozen=True)
 class Pattern:
-    """A gait pattern: lift-off phase of each leg (fraction of the cycle) and the paper's duty range."""
+    """A gait pattern: each leg's touch-down phase (its stance begins; a fraction of the cycle), the duty range."""
 
     name: str
     phases: tuple[float, ...]

@@ -38,6 +38,7 @@ def robot_geometry(robot: MultiBody, cfg: ProblemConfig) -> Geometry:
     edge = None
     if cfg.terrain.kind == "step":
         edge = step_edge_x(cfg.terrain, float(feet[:, 0].max()))
+    joint_of_body = {b: j for j, b in enumerate(robot.joint_body)}
     return Geometry(
         weight_n=robot.weight_n(),
         d_nom_m=inscribed_radius(feet),
@@ -46,6 +47,7 @@ def robot_geometry(robot: MultiBody, cfg: ProblemConfig) -> Geometry:
         foot_radius_m=robot.legs[0].foot_radius_m,
         step_edge_x_m=edge,
         step_height_m=cfg.terrain.step_height_m if cfg.terrain.kind == "step" else 0.0,
+        foot_joint=tuple(joint_of_body[leg.foot_body] for leg in robot.legs),
     )
 
 
@@ -106,12 +108,13 @@ class Evaluator:
     def schedule(self, x: NDArray[np.float64]) -> Schedule:
         """Time layout of the evaluation of x."""
         s = self.cfg.sim
-        return make_schedule(decode(x, self.robot.n_legs), s.dt, s.cycles, s.max_walk_s, s.settle_s, s.ramp_s)
+        return make_schedule(decode(x, self.robot.n_legs), self.pattern, s.dt, s.cycles, s.max_walk_s, s.settle_s,
+                             s.startup_hold_s, s.startup_step_max_s)
 
     def plan(self, x: NDArray[np.float64], schedule: Schedule | None = None) -> JointPlan:
         """Joint targets of x for the whole evaluation (or over another time layout `schedule`)."""
         sched = self.schedule(x) if schedule is None else schedule
-        return plan_joints(self.robot, self.pattern, decode(x, self.robot.n_legs), sched, self.q_stand)
+        return plan_joints(self.robot, self.pattern, decode(x, self.robot.n_legs), sched)
 
     def world(self, seed: int | None) -> World | None:
         """The world of `seed` under the problem's [robustness] distribution (None: the nominal model)."""
@@ -124,10 +127,11 @@ class Evaluator:
             w = self._worlds[int(seed)] = sample_world(self.cfg.robustness, self.robot, self.cfg.terrain, int(seed))
         return w
 
-    def score(self, trace: Trace, period_s: float | None, clamped: int = 0, ik_error_m: float = 0.0,
-              world: World | None = None) -> Metrics:
-        """Objectives, constraints and recorded metrics of a simulated trace (period_s: the gait's T, None: none).
+    def score(self, trace: Trace, period_s: float | None, clamped: int = 0, startup_start: int | None = None,
+              ik_error_m: float = 0.0, world: World | None = None) -> Metrics:
+        """Objectives, constraints and recorded metrics of a simulated trace.
 
+        period_s: the gait's T (None: no gait); startup_start: the first sample of the start-up (None: none).
         In a sampled `world` the step's height is the world's and the torque constraint's limit scales with its
         motors' peak torque; the load stays normalised by the nominal robot's weight (comparable across worlds).
         """
@@ -137,7 +141,11 @@ class Evaluator:
                 geo = dataclasses.replace(geo, step_height_m=world_terrain(self.cfg.terrain, world).step_height_m)
             if world.torque_scale != 1.0:
                 obj = obj.model_copy(update={"torque_max_nm": obj.torque_max_nm * world.torque_scale})
-        return compute_metrics(trace, geo, self.cfg.terrain, obj, clamped, period_s, ik_error_m)
+        return compute_metrics(trace, geo, self.cfg.terrain, obj, clamped, period_s, startup_start, ik_error_m)
+
+    def score_plan(self, trace: Trace, plan: JointPlan, world: World | None = None) -> Metrics:
+        """Score the trace of a simulated plan (its period, clamped targets, start-up and IK error)."""
+        return self.score(trace, plan.timing.period_s, plan.clamped, plan.schedule.n_settle, plan.ik_error_m, world)
 
     def rollout(self, xs: NDArray[np.float64], n_workers: int,
                 consume: Callable[[int, JointPlan, Trace], R],
@@ -198,8 +206,7 @@ class Evaluator:
             raise ValueError(f"{len(worlds)} world seeds for {len(xs)} decision vectors")
 
         def consume(i: int, plan: JointPlan, tr: Trace) -> Evaluation:
-            m = self.score(tr, plan.timing.period_s, plan.clamped, plan.ik_error_m,
-                           world=self.world(worlds[i]) if worlds is not None else None)
+            m = self.score_plan(tr, plan, world=self.world(worlds[i]) if worlds is not None else None)
             if on_done is not None:
                 on_done(1)
             return Evaluation(xs[i], m, copy_trace(tr) if keep_traces else None, plan if keep_traces else None)
@@ -212,19 +219,22 @@ class Evaluator:
                 for x, d in zip(xs, done, strict=True)]
 
     def run_targets(self, q: NDArray[np.float64], walk_start: int, period_s: float | None, clamped: int = 0,
-                    keep_trace: bool = False, ik_error_m: float = 0.0, world_seed: int | None = None) -> Evaluation:
+                    keep_trace: bool = False, startup_start: int | None = None, ik_error_m: float = 0.0,
+                    world_seed: int | None = None) -> Evaluation:
         """Simulate joint targets q (n_steps, n_joints) and score them (a plan, a standing pose, a replayed file).
 
         walk_start: first step of the scored window; period_s: the gait's T (None: no gait); clamped, ik_error_m:
-        targets the planner clamped and its p99 foot error; world_seed: a sampled world to simulate in (the
-        targets are what the servos are sent). The Evaluation has no decision vector (x is NaN), no plan.
+        targets the planner clamped and its p99 foot error; startup_start: the first step of the start-up (None:
+        none); world_seed: a sampled world to simulate in (the targets are what the servos are sent). The
+        Evaluation has no decision vector (x is NaN) and no plan.
         """
         world = self.world(world_seed)
 
         def consume(_: int, tr: Trace) -> Evaluation:
             kept = copy_trace(tr) if keep_trace else None
             return Evaluation(np.full(self.n_var, np.nan),
-                              self.score(tr if kept is None else kept, period_s, clamped, ik_error_m, world=world),
+                              self.score(tr if kept is None else kept, period_s, clamped, startup_start, ik_error_m,
+                                         world=world),
                               kept, None)
 
         if world is None:
@@ -249,8 +259,9 @@ def cached_evaluator(cfg: ProblemConfig) -> Evaluator:
     return Evaluator(cfg)
 
 
-EVAL_JSON_KEYS = ("speed", "stability", "load", "peak_load", "max_torque_nm", "torque_violation", "fell",
-                  "success", "distance_x_m", "distance_y_m", "duration_s", "status", "clamped_targets", "ik_error_m")
+EVAL_JSON_KEYS = ("speed", "stability", "load", "peak_load", "max_torque_nm", "max_torque_startup_nm",
+                  "torque_violation", "fell", "success", "startup_slip_m", "stance_slip_m_s", "leg_contact_share",
+                  "distance_x_m", "distance_y_m", "duration_s", "status", "clamped_targets", "ik_error_m")
 
 
 def evaluate_single(cfg: ProblemConfig, set_expr: str | None = None, params_path: str | None = None,
@@ -269,7 +280,8 @@ def evaluate_single(cfg: ProblemConfig, set_expr: str | None = None, params_path
         check_in_bounds(x, cfg.gait.bounds, ev.pattern)
         plan = ev.plan(x)
         result = ev.run_targets(plan.q_target, plan.schedule.walk_start, plan.timing.period_s, plan.clamped,
-                                ik_error_m=plan.ik_error_m, world_seed=world_seed)
+                                startup_start=plan.schedule.n_settle, ik_error_m=plan.ik_error_m,
+                                world_seed=world_seed)
     d = result.metrics.to_dict()
     out: dict[str, object] = {k: d[k] for k in EVAL_JSON_KEYS}
     out.update({k: v for k, v in d.items() if k not in out})

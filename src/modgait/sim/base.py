@@ -10,7 +10,7 @@ from typing import Any, Literal, overload
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, Field
+from pydantic import AliasChoices, BaseModel, Field, field_validator
 
 from modgait.core.errors import UserError
 from modgait.core.validation import STRICT
@@ -31,12 +31,25 @@ class SimSettings(BaseModel):
     control_hz: float = Field(default=240.0, ge=50, le=2000, description="a leg servo loop: 50 .. 2000 Hz")
     substeps: int = Field(default=1, ge=1, le=16, description="physics steps per control step")
     settle_s: float = Field(default=0.5, ge=0, le=10, description="standing still before the gait starts")
-    ramp_s: float = Field(default=0.5, ge=0, le=10, description="blend from standing into the gait")
-    cycles: float = Field(default=2.0, gt=0, le=20, description="gait cycles to simulate")
+    startup_hold_s: float = Field(default=0.5, ge=0, le=10, validation_alias=AliasChoices("startup_hold_s", "ramp_s"),
+                                  description="standing still after the start-up steps, before the walk "
+                                  "(the key was ramp_s, the old blend's length, which is still read)")
+    startup_step_max_s: float = Field(default=2.0, gt=0, le=60, description="longest start-up step (a step "
+                                      "lasts the leg's swing time t_sw,i, at most this)")
+    cycles: float = Field(default=2.0, ge=1, le=20, description="whole gait cycles to simulate (fewer when they "
+                          "do not fit max_walk_s)")
     max_walk_s: float = Field(default=20.0, gt=0, le=MAX_WALK_S, description="cap on the walking window")
     chunk: int = Field(default=16, ge=1, le=1024, description="MuJoCo: gaits in flight at once (memory bound)")
     contact: ContactName = Field(default="fast", description="MuJoCo contact model: fast | reference "
-                                 "(the settings before issue 15, kept for comparison); PyBullet has one")
+                                 "(the model before the fast one, kept for comparison); PyBullet has one")
+
+    @field_validator("cycles")
+    @classmethod
+    def _whole(cls, v: float) -> float:
+        """The window is whole gait cycles."""
+        if v != int(v):
+            raise ValueError(f"sim.cycles = {v:g} must be a whole number of gait cycles")
+        return v
 
     @property
     def dt(self) -> float:
@@ -99,7 +112,7 @@ class Backend(ABC):
         self.settings = settings
         self.q_stand = np.asarray(q_stand, dtype=float)  # initial joint positions and the first target
         self.gravity = world_gravity(terrain, world)
-        self.heightfield: Heightfield | None = world_heightfield(world, settings.settle_s + settings.ramp_s
+        self.heightfield: Heightfield | None = world_heightfield(world, settings.settle_s + settings.startup_hold_s
                                                                  + settings.max_walk_s)
         self._variants: OrderedDict[World, Backend] = OrderedDict()
 

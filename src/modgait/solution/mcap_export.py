@@ -60,14 +60,13 @@ from modgait._version import __version__
 from modgait.core.atomic import atomic_path
 from modgait.core.errors import UserError
 from modgait.core.jsonsafe import json_safe
-from modgait.gait.generator import Schedule
 from modgait.gait.params import variable_names
 from modgait.objectives.support import project_along_gravity, signed_distance
 from modgait.problem.evaluator import cached_evaluator
 from modgait.robot.multibody import MultiBody
 from modgait.sim.kinematics import BodyPoses, sensor_time_poses
 from modgait.sim.render import overlay_series, step_simulation
-from modgait.sim.trace import Trace
+from modgait.sim.trace import Trace, head
 from modgait.sim.urdf import foot_link_name, to_urdf
 from modgait.solution.render import mujoco_backend
 from modgait.solution.source import SolutionSource
@@ -273,16 +272,19 @@ def export_mcap(src: SolutionSource, out: Path, seconds: float | None = None) ->
     ev = cached_evaluator(src.cfg)
     s = src.cfg.sim
     sched = ev.schedule(src.x)
-    if seconds is not None:
-        if not (math.isfinite(seconds) and 0 < seconds <= MAX_MCAP_S):
-            raise UserError(f"--seconds: {seconds:g} must be in (0, {MAX_MCAP_S:g}]")
-        sched = Schedule(s.dt, s.settle_s, s.ramp_s, max(seconds - s.settle_s - s.ramp_s, 0.0))
-    plan = ev.plan(src.x, sched)
+    if seconds is not None and not (math.isfinite(seconds) and 0 < seconds <= MAX_MCAP_S):
+        raise UserError(f"--seconds: {seconds:g} must be in (0, {MAX_MCAP_S:g}]")
+    # the whole evaluation is simulated (and longer when asked), so the objectives are the stored window's
+    extra_s = 0.0 if seconds is None else seconds - sched.n_steps * s.dt
+    sim = sched if extra_s <= 0 else sched.with_walk(sched.walk_s + extra_s + s.dt)
+    plan = ev.plan(src.x, sim)
     backend = mujoco_backend(ev)
-    trace, states = step_simulation(backend, plan.q_target, sched.walk_start)
-    poses = sensor_time_poses(backend, states, trace.n_steps)
-    scored = trace.n_steps - sched.walk_start >= 2
-    metrics = ev.score(trace, plan.timing.period_s, plan.clamped, plan.ik_error_m).to_dict() if scored else {}
+    full, states = step_simulation(backend, plan.q_target, sched.walk_start)
+    evaluated = plan if sim is sched else ev.plan(src.x, sched)
+    metrics = ev.score_plan(head(full, sched.n_steps), evaluated).to_dict()
+    n_out = full.n_steps if seconds is None else max(1, min(full.n_steps, int(round(seconds / s.dt))))
+    trace = head(full, n_out)
+    poses = sensor_time_poses(backend, states, n_out)
     keys = ("speed", "stability", "load", "peak_load", "max_torque_nm", "torque_violation", "fell", "success",
             "status", "distance_x_m", "duration_s")
     robot = ev.robot
