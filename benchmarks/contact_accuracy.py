@@ -24,7 +24,7 @@ from modgait.problem.evaluator import Evaluator
 from modgait.sim import mjcf
 
 PRESETS = (("quadruped", "trot"), ("hexapod", "tripod"), ("hexapod", "tetrapod"))
-# the acceptance thresholds of issue 15, checked here and (on fewer, shorter gaits) in tests/test_contact_model.py
+# acceptance thresholds of a contact model, checked here and (on fewer, shorter gaits) in tests/test_contact_model.py
 MIN_SPEED_RHO = 0.98
 MAX_STABILITY_DIFF = 0.02  # mean |difference|
 MAX_LOAD_DIFF = 0.02  # mean |relative difference|

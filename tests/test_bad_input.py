@@ -1,4 +1,4 @@
-"""Bad input (issue 11): one line on stderr naming the field and what is allowed, exit 2, nothing written."""
+"""Bad input: one line on stderr naming the field and what is allowed, exit 2, nothing written."""
 
 from __future__ import annotations
 
@@ -157,7 +157,8 @@ def _damage(run: Path, dest: Path, kind: str) -> Path:
 
 STORE_COMMANDS = {"resume": ("--no-progress",), "export": (), "pick": (), "report": ("--no-curves",),
                   "regress": ("--all-feasible",), "render": ("--solution", "0", "-o", "v.gif"),
-                  "export-trajectory": ("--solution", "0", "-o", "t.json"), "plot-gait": ("--solution", "0")}
+                  "export-trajectory": ("--solution", "0", "-o", "t.json"), "plot-gait": ("--solution", "0"),
+                  "robustness": ("--samples", "1", "--runner", "serial")}
 
 
 @pytest.mark.parametrize("kind", ["garbage pages", "bad JSON", "invalid problem", "dropped table", "missing key"])

@@ -1,4 +1,4 @@
-"""Any module chain (issue 13): chain validation, numerical IK against MuJoCo's own kinematics, standing, walking,
+"""Any module chain chain validation, numerical IK against MuJoCo's own kinematics, standing, walking,
 leg templates and mirrored pairs, generated gaits for any leg count."""
 
 from __future__ import annotations
@@ -152,7 +152,7 @@ def test_mixed_robot_keeps_the_analytic_path_and_reports_the_miss():
     np.testing.assert_allclose(q[0], stand, atol=1e-6)
 
 
-# -------------------------------------------------------------------------------------- robots of issue 13
+# ------------------------------------------------------------------------------ robots with other chains
 def _hand_stability(robot, q_stand: np.ndarray) -> float:
     """Stability of the standing pose from the model's geometry: the centre of mass (MuJoCo's subtree_com at the
     standing pose, no dynamics) to the edge of the feet's polygon, over the polygon's inscribed radius."""

@@ -73,7 +73,7 @@ def test_fast_model_finds_every_contact_the_reference_finds(kind: str) -> None:
     assert kind == "flat" or n_shin_step > 20  # shins against the step are seen
 
 
-# Acceptance of the fast model against the reference (issue 15); benchmarks/contact_accuracy.py runs the full
+# Acceptance of the fast model against the reference; benchmarks/contact_accuracy.py runs the full
 # version (100 gaits per preset, default simulation settings) with the same thresholds.
 
 

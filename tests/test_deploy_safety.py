@@ -1,4 +1,4 @@
-"""Nothing unsafe reaches a motor (issue 11, items 1-6): every sample is checked against the robot model before the
+"""Nothing unsafe reaches a motor: every sample is checked against the robot model before the
 first frame, over a real pty with the fake controller; ESTOP on SIGTERM, SIGHUP and any exception while streaming."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""`modgait plan` (issue 13): candidates, design spaces, ranking, resumable cells, the same answer on Dask."""
+"""`modgait plan` candidates, design spaces, ranking, resumable cells, the same answer on Dask."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""A stored robot is content, not a path (issue 11, item 5): absolute path + SHA-256 of the robot TOML and every
+"""A stored robot is content, not a path: absolute path + SHA-256 of the robot TOML and every
 catalogue it pulls in; later commands on a run use that robot or refuse, naming the file that changed."""
 
 from __future__ import annotations

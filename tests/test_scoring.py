@@ -1,4 +1,4 @@
-"""The motion that is scored is the motion the robot makes: whole cycles, the start-up, falls, slip (issue 10).
+"""The motion that is scored is the motion the robot makes: whole cycles, the start-up, falls, slip.
 
 Each reproduction of the audit is here with the numbers it found on the old scoring: a cut cycle, a start-up
 that dragged loaded feet and escaped the torque constraint, a climb vetoed by a shin touching the riser, a

@@ -1,4 +1,4 @@
-"""The run folder's writer lock (issue 11 item 7) and the folder policy for non-run folders (item 8)."""
+"""The run folder's writer lock and the folder policy for non-run folders."""
 
 from __future__ import annotations
 

@@ -50,7 +50,7 @@ class ContactModel:
 
 
 CONTACT_MODELS: dict[str, ContactModel] = {
-    "reference": ContactModel(),  # the model as generated before issue 15
+    "reference": ContactModel(),  # the model as generated before the fast one
     "fast": ContactModel(pairs=True, islands=False, jacobian="sparse"),
 }
 

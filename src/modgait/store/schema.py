@@ -5,7 +5,7 @@ from __future__ import annotations
 import sqlite3
 from collections.abc import Sequence
 
-SCHEMA_VERSION = 2  # 2: start-up, fall and slip columns (issue 10's scoring)
+SCHEMA_VERSION = 2  # 2: start-up, fall and slip columns (the whole-cycle, start-up and fall scoring)
 RUN_FILE = "run.sqlite"
 TABLES = ("run", "evaluations", "generations", "population", "pareto")
 RUN_KEYS = ("schema_version", "problem", "optimize", "meta", "variables", "state")  # the rows of table `run`
