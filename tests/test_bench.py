@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 from types import SimpleNamespace
@@ -23,8 +24,10 @@ def test_bench_json_measures_the_reference_contact_model() -> None:
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
     for k in ("raw_steps_per_s", "reference_raw_steps_per_s", "speedup_vs_reference", "ratio",
-              "reference_end_to_end_steps_per_s", "sensor_cost_share"):
+              "reference_end_to_end_steps_per_s"):
         assert out[k] > 0, k
+    # a difference of two timings on 3 short gaits: its sign is noise on a busy machine, its size is a share
+    assert math.isfinite(out["sensor_cost_share"]) and abs(out["sensor_cost_share"]) < 1.0
     assert out["speedup_vs_reference"] == pytest.approx(out["raw_steps_per_s"] / out["reference_raw_steps_per_s"])
 
 
