@@ -388,12 +388,13 @@ FUZZED: dict[str, list[str]] = {
     "resume": ["--no-progress"], "bench": ["--n", "1", "--seconds", WALK_S],
     "optimize": ["--pop", "6", "--partitions", "2", "--generations", "0", "--max-walk-s", WALK_S, "--runner",
                  "serial", "--no-progress", "--out", "out/run"],
+    "robustness": ["--samples", "1", "--runner", "serial", "--no-progress"],
 }
 EXCLUDED_OPTIONS = {"--scheduler", "--dask-local", "--engines", "--engine", "--workers", "--check"}
 OUTPUT_OPTIONS = {"-o", "--out", "--csv", "--params-out"}
 DEFAULT_OUTPUTS = ["robot.xml", "gait.png", "trajectory.json", "trajectory.csv", "trajectory.meta.json",
                    "trajectory_bag"]  # what a command writes into the working directory when no -o is given
-RUN_COMMANDS = {"pick", "export", "regress", "report", "resume"}
+RUN_COMMANDS = {"pick", "export", "regress", "report", "resume", "robustness"}
 TRAJ_COMMANDS = {"replay-trajectory", "deploy"}
 
 

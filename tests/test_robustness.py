@@ -1,4 +1,4 @@
-"""Robustness (issue 14): the world distribution, every randomised quantity in the engine, exact reproduction of
+"""Robustness: the world distribution, every randomised quantity in the engine, exact reproduction of
 the nominal evaluation, determinism across runners, the robustness study, robust optimisation, pick and report."""
 
 from __future__ import annotations
@@ -218,7 +218,7 @@ def test_rough_ground_is_a_heightfield_in_both_engines(ev):
     b = ev.backend.for_world(w)
     m, hf = b.model, b.heightfield
     assert hf is not None and m.nhfield == 1 and m.geom_type[m.geom("ground").id] == mujoco.mjtGeom.mjGEOM_HFIELD
-    assert ev.backend.model.nhfield == 0
+    assert ev.backend.model.nhfield == 0 and b.for_world(None).xml == ev.backend.xml  # a world's nominal model
     assert hf.heights.std() == pytest.approx(0.01, rel=1e-9)
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)

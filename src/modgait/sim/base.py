@@ -114,7 +114,7 @@ class Backend(ABC):
         self.gravity = world_gravity(terrain, world)
         self.heightfield: Heightfield | None = world_heightfield(world, settings.settle_s + settings.startup_hold_s
                                                                  + settings.max_walk_s)
-        self._variants: OrderedDict[World, Backend] = OrderedDict()
+        self._variants: OrderedDict[World | None, Backend] = OrderedDict()
 
     @abstractmethod
     def simulate(self, targets: Sequence[NDArray[np.float64]], walk_start: Sequence[int],
@@ -129,8 +129,9 @@ class Backend(ABC):
         """
 
     def for_world(self, world: World | None) -> Backend:
-        """This backend's engine on the model of `world` (built once, the last WORLD_MODELS_KEPT kept)."""
-        if world is None or world == self.world:
+        """This backend's engine on the model of `world` (None: the nominal model; built once, the last
+        WORLD_MODELS_KEPT kept)."""
+        if world == self.world:
             return self
         if world in self._variants:
             self._variants.move_to_end(world)
