@@ -4,25 +4,18 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 from types import SimpleNamespace
 
 import pytest
 
 from modgait.optimize.runners import TASK_OVERHEAD_SHARE, DaskRunner, TaskStat
-from tests.test_cli_errors import assert_user_error
-
-
-def _bench(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "modgait", "bench", *args], capture_output=True, text=True,
-                          check=False)
+from tests.cli_inproc import assert_user_error, cli
 
 
 def test_bench_json_measures_the_reference_contact_model() -> None:
-    res = _bench("--n", "3", "--seconds", "0.5", "--json")
-    assert res.returncode == 0, res.stderr
-    out = json.loads(res.stdout)
+    res = cli("bench", "--n", "3", "--seconds", "0.5", "--json")
+    assert res.code == 0 and res.traceback is None, res.err
+    out = json.loads(res.out)
     for k in ("raw_steps_per_s", "reference_raw_steps_per_s", "speedup_vs_reference", "ratio",
               "reference_end_to_end_steps_per_s"):
         assert out[k] > 0, k
@@ -36,7 +29,7 @@ def test_bench_json_measures_the_reference_contact_model() -> None:
                                              (("--dask", "2", "--workers", "3"), "--workers"),
                                              (("--dask", "0"), "--dask")])
 def test_bench_options_that_do_not_fit_are_user_errors(args: tuple[str, ...], field: str) -> None:
-    assert_user_error(_bench(*args), field)
+    assert_user_error(cli("bench", *args), field)
 
 
 def _chunk(stats: list[TaskStat], n: int, threads: int) -> int:
