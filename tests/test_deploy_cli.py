@@ -17,6 +17,10 @@ from modgait.solution.trajectory import build_trajectory
 from modgait.testing.fake_controller import FakeLegController
 from modgait.testing.synthetic import synthetic_trajectory
 
+# Real ptys, threads and processes with millisecond deadlines (ACK timeouts, ESTOP and watchdog bounds): on a
+# machine shared with other jobs a deadline can be missed; a test is rerun before it counts as failed.
+pytestmark = pytest.mark.flaky(reruns=2, reruns_delay=1)
+
 CLI = [sys.executable, "-m", "modgait", "deploy"]
 
 

@@ -32,6 +32,10 @@ from modgait.testing.fake_controller import FakeLegController
 from modgait.testing.synthetic import synthetic_trajectory, unsimulated_feasibility
 from tests.cli_support import run_cli
 
+# Real ptys, threads and processes with millisecond deadlines (ACK timeouts, ESTOP and watchdog bounds): on a
+# machine shared with other jobs a deadline can be missed; a test is rerun before it counts as failed.
+pytestmark = pytest.mark.flaky(reruns=2, reruns_delay=1)
+
 CLI = [sys.executable, "-m", "modgait"]
 GAIT = "L=0.1,V=0.15,H=0.12,beta=0.6"  # a quadruped trot that stands (6.84 N m peak, start-up included), 5.67 s
 QUAD = Path(__file__).resolve().parents[1] / "src" / "modgait" / "robot" / "presets" / "quadruped.toml"

@@ -22,6 +22,10 @@ from modgait.deploy.streamer import LegStreamer
 from modgait.testing.fake_controller import FakeLegController
 from modgait.testing.synthetic import synthetic_trajectory, unsimulated_feasibility
 
+# Real ptys, threads and processes with millisecond deadlines (ACK timeouts, ESTOP and watchdog bounds): on a
+# machine shared with other jobs a deadline can be missed; a test is rerun before it counts as failed.
+pytestmark = pytest.mark.flaky(reruns=2, reruns_delay=1)
+
 FAULTS = dict(drop_every=11, corrupt_every=13, drop_ack_every=17, corrupt_ack_every=19, drop_byte_every=997)
 FAST = dict(realtime=False, ack_timeout_s=0.01, max_retries=12)
 

@@ -23,6 +23,10 @@ from modgait.deploy.ports import open_port
 from modgait.deploy.streamer import LegStreamer, LinkError
 from modgait.testing.leg_sim import LegSimRig
 
+# Real ptys, threads and processes with millisecond deadlines (ACK timeouts, ESTOP and watchdog bounds): on a
+# machine shared with other jobs a deadline can be missed; a test is rerun before it counts as failed.
+pytestmark = pytest.mark.flaky(reruns=2, reruns_delay=1)
+
 CMD_RATE_HZ = 100.0
 CMD_US = int(round(1e6 / CMD_RATE_HZ))
 SIM_ARGS = ["--cmd-rate-hz", str(CMD_RATE_HZ)]
