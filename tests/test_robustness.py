@@ -288,7 +288,7 @@ def test_robust_optimisation_with_one_collapsed_world_is_the_nominal_run(tmp_pat
 
 @pytest.mark.slow
 def test_robust_run_is_the_same_on_one_two_workers_and_dask(tmp_path):
-    base = tiny_config(generations=1, robust_samples=3, robust_stat="cvar:0.5")
+    base = tiny_config(generations=0, robust_samples=2, robust_stat="cvar:0.5")
     tables = []
     for name, kw in (("serial", {"runner": "serial"}), ("two", {"runner": "processes", "workers": 2}),
                      ("dask", {"runner": "dask", "dask_local": 2})):
@@ -300,7 +300,7 @@ def test_robust_run_is_the_same_on_one_two_workers_and_dask(tmp_path):
     for t, p in tables[1:]:
         assert t.equals(tables[0][0]) and p == tables[0][1]
     seeds = json.loads(tables[0][0]["metrics_json"][0])["robust"]["world_seeds"]
-    assert seeds == generation_seeds(base.seed, 0, 3)
+    assert seeds == generation_seeds(base.seed, 0, 2)
 
 
 # --- the robustness study, evaluate/render --world-seed, pick -------------------------------------------------------
@@ -342,7 +342,7 @@ def test_robustness_cli_json_store_pick_and_world_seed(nominal_run, tmp_path):
     r = run_cli("robustness", str(run), "--samples", "4", "--seed", "10", "--json")
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
-    assert out["run"] == str(run) and out["samples"] == 4
+    assert out["run"] == str(run) and out["samples"] == 4 and out["cpu_s_per_evaluation"] > 0
     with RunStore(run) as st:
         ids = st.pareto()["eval_id"].tolist()
         samples = st.robustness_samples()

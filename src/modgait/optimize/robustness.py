@@ -115,10 +115,10 @@ def study_robustness(run: Path, solutions: str | None = None, samples: int = 32,
         k1 = samples + 1  # the nominal model first, then the worlds
         rows = np.repeat(xs, k1, axis=0)
         worlds: list[int | None] = [None, *seeds] * len(ids)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         with make_runner(cfg) as runner, _Bar(progress, len(rows)) as advance:
             outcomes = runner.evaluate(rows, 0, advance, worlds=worlds)
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0  # CPU: this process's threads (not Dask's)
         gaits, per_world = [], {}
         for n, eid in enumerate(ids):
             ms = [o.metrics for o in outcomes[n * k1:(n + 1) * k1]]
@@ -130,7 +130,8 @@ def study_robustness(run: Path, solutions: str | None = None, samples: int = 32,
         store.close()
     return {"run": str(run), "samples": samples, "first_world_seed": first_seed, "engine": problem.engine,
             "runner": cfg.runner, "distribution": problem.robustness.model_dump(), "evaluations": len(rows),
-            "wall_s": wall, "seconds_per_evaluation": wall / len(rows), "solutions": gaits}
+            "wall_s": wall, "seconds_per_evaluation": wall / len(rows), "cpu_s": cpu,
+            "cpu_s_per_evaluation": cpu / len(rows), "solutions": gaits}
 
 
 class _Bar:
