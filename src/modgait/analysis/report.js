@@ -110,7 +110,7 @@
     var t = paretoTrace(idx, "success rate over sampled worlds (" + idx.length + ")", "#2a9d3f");
     var rate = idx.map(function (i) { return S[i].robust.success_rate; });
     t.marker = { size: rate.map(function (r) { return 3 + 7 * r; }), color: rate, cmin: 0, cmax: 1,
-      colorscale: "RdYlGn", showscale: true, opacity: 0.9, line: { width: 0 },
+      colorscale: [[0, "#d1495b"], [0.5, "#f4d35e"], [1, "#2a9d3f"]], showscale: true, opacity: 0.9, line: { width: 0 },
       colorbar: { title: { text: "success rate" }, len: 0.5, x: 1.0 } };
     return t;
   }
