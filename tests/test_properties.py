@@ -187,7 +187,8 @@ MODULES = ["cybergear_twister", "cybergear_pivot", "link_60", "link_250", "link_
            "body_hex", "nope"]
 PIVOT = {"type": "pivot", "mass_kg": 0.32, "radius_m": 0.042, "length_m": 0.045, "peak_torque_nm": 12.0,
          "velocity_limit_rad_s": 30.0, "acceleration_limit_rad_s2": 1000.0, "range_deg": [-165.0, 165.0],
-         "kp_nm_per_rad": 60.0, "kd_nms_per_rad": 1.2}
+         "kp_nm_per_rad": 60.0, "kd_nms_per_rad": 1.2,
+         "connector": {"pull_out_n": 143.0, "shear_n": 286.0, "bending_nm": 12.0, "torsion_nm": 12.0}}
 
 
 def _set(d: Any, path: Sequence[Any], value: Any) -> None:

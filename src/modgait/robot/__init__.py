@@ -1,3 +1,3 @@
 """Module catalogue and robot configs assembled into an engine-neutral MultiBody."""
 
-__all__ = ["assembly", "catalogue", "config", "multibody"]
+__all__ = ["assembly", "catalogue", "config", "connector", "multibody"]

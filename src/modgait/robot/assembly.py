@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import Counter
 from pathlib import Path
@@ -21,6 +22,7 @@ from modgait.robot.catalogue import (
     load_catalogue,
 )
 from modgait.robot.config import RobotConfig, load_robot_config, split_chain_item
+from modgait.robot.connector import ConnectorSpec
 from modgait.robot.multibody import AXES, Body, Geom, Joint, JointRole, LegKinematics, MultiBody, Vec3
 
 _AXES = {"x": np.array([1.0, 0, 0]), "y": np.array([0, 1.0, 0]), "z": np.array([0, 0, 1.0])}
@@ -107,6 +109,32 @@ def _check_chain(cfg: RobotConfig, cat: Catalogue, leg_index: int) -> list[tuple
             for m, (_, o) in zip(mods, items, strict=True)]
 
 
+def _check_connectors(cfg: RobotConfig, cat: Catalogue) -> None:
+    """UserError for a `[connectors.NAME]` table that names no joint module of the catalogue."""
+    for name in cfg.connectors:
+        mod = cat.modules.get(name)
+        if not isinstance(mod, JointModule):
+            known = ", ".join(sorted(k for k, m in cat.modules.items() if isinstance(m, JointModule)))
+            what = "an unknown module" if mod is None else f"a {mod.type} module, which has no lock"
+            raise UserError(f"connectors.{name}: names {what}; give the lock of a joint module: {known}")
+
+
+def _connector(cfg: RobotConfig, leg_index: int, name: str, mod: JointModule) -> ConnectorSpec:
+    """The lock of joint module `name` on leg `leg_index`: the catalogue's, then the robot's type and leg overrides."""
+    spec = mod.connector
+    if name in cfg.connectors:
+        spec = cfg.connectors[name].apply(spec)
+    over = cfg.legs[leg_index].connector
+    return spec if over is None else over.apply(spec)
+
+
+def _plug_direction(link: Geom) -> Vec3:
+    """A lock's axial direction in its joint's frame: from the joint towards the centre of the link after it."""
+    d = np.asarray(link.pos, dtype=float)
+    d = d / np.linalg.norm(d)
+    return float(d[0]), float(d[1]), float(d[2])
+
+
 def _role(orientation: str, pitches_before: int) -> JointRole:
     """yaw | roll, or hip for a leg's first pitch joint and knee for the later ones."""
     if orientation == "pitch":
@@ -126,12 +154,14 @@ def assemble(cfg: RobotConfig, catalogue: Catalogue | None = None) -> MultiBody:
              "z", body_mod.inertia_kgm2)
     if cfg.payload_kg > 0:
         base.parts.append((cfg.payload_kg, np.zeros(3), np.zeros((3, 3))))
+    _check_connectors(cfg, cat)
     builders: list[tuple[_BodyBuilder, int, Vec3, float, Joint | None]] = [(base, -1, (0, 0, 0), 0.0, None)]
     joints: list[Joint] = []
     joint_body: list[int] = []
     legs: list[LegKinematics] = []
     for li, leg in enumerate(cfg.legs):
         mods = _check_chain(cfg, cat, li)
+        names = [split_chain_item(item)[0] for item in leg.chain]
         n = li + 1
         cursor = 0.0  # distance along the leg's x axis from the current body's origin
         current = -1
@@ -148,9 +178,10 @@ def assemble(cfg: RobotConfig, catalogue: Catalogue | None = None) -> MultiBody:
                 jname = f"leg{n}_{role}" + (str(roles[role]) if roles[role] > 1 else "")
                 axis = AXES[orientation]
                 lo, hi = (math.radians(a) for a in mod.range_deg)
+                # the plug direction follows from the link after the joint, set below once it is placed
                 joint = Joint(jname, n, role, axis, (lo, hi), mod.kp_nm_per_rad, mod.kd_nms_per_rad,
                               mod.peak_torque_nm, mod.velocity_limit_rad_s, mod.armature_kgm2,
-                              mod.acceleration_limit_rad_s2)
+                              mod.acceleration_limit_rad_s2, _connector(cfg, li, names[k], mod), (1.0, 0.0, 0.0))
                 bb = _BodyBuilder(jname)
                 if current == -1:
                     parent, pos, yaw = 0, leg.mount_xyz_m, math.radians(leg.mount_yaw_deg)
@@ -187,6 +218,11 @@ def assemble(cfg: RobotConfig, catalogue: Catalogue | None = None) -> MultiBody:
                  leg.mount_xyz_m[2] + z)
         legs.append(LegKinematics(n, leg.name, leg.mount_xyz_m, yaw, tuple(seg), tuple(axes), foot_r, tuple(jids),
                                   current, foot_mu, stand))
+    for i, bi in enumerate(joint_body):
+        bb, parent, pos, yaw, _ = builders[bi]
+        link = next(g for g in bb.geoms if g.kind == "capsule")  # a chain has a link after every joint
+        joints[i] = dataclasses.replace(joints[i], connector_axis=_plug_direction(link))
+        builders[bi] = (bb, parent, pos, yaw, joints[i])
     bodies = []
     for bb, parent, pos, yaw, jnt in builders:
         m, com, inertia = bb.mass_properties()

@@ -12,6 +12,7 @@ from pydantic import BaseModel, Field, ValidationError, field_validator
 
 from modgait.core.errors import UserError
 from modgait.core.validation import STRICT, format_validation_error, read_toml
+from modgait.robot.connector import ConnectorSpec
 
 # Input limits (docs/robot.md): no module of a legged modular robot is outside them, and a value beyond them
 # (1e308, a typo) would reach the engine as a model it cannot simulate.
@@ -52,6 +53,8 @@ class JointModule(_Strict):
     kd_nms_per_rad: float = Field(ge=0, le=10_000)
     armature_kgm2: float = Field(default=0.0, ge=0, le=10)
     inertia_kgm2: tuple[Inertia, Inertia, Inertia] | None = None
+    connector: ConnectorSpec = Field(description="the lock joining the module to the one after it "
+                                     "(docs/connectors.md)")
 
     @field_validator("range_deg")
     @classmethod

@@ -18,6 +18,7 @@ from pydantic import BaseModel, Field, ValidationError, field_validator, model_v
 from modgait.core.errors import UserError
 from modgait.core.validation import STRICT, format_validation_error, read_toml
 from modgait.robot.catalogue import MAX_EXTENT_M, MAX_MASS_KG
+from modgait.robot.connector import ConnectorOverride
 
 PRESETS = ("quadruped", "hexapod")
 Coordinate = Annotated[float, Field(ge=-MAX_EXTENT_M, le=MAX_EXTENT_M)]
@@ -62,6 +63,8 @@ class LegConfig(BaseModel):
     mount_xyz_m: tuple[Coordinate, Coordinate, Coordinate]
     mount_yaw_deg: float = Field(ge=-180, le=180, description="direction the leg points, from +x (forward)")
     chain: tuple[str, ...] = Field(min_length=2)
+    connector: ConnectorOverride | None = Field(default=None, description="the locks of every joint of this leg: "
+                                                "these fields over the module's (docs/connectors.md)")
 
     @field_validator("chain")
     @classmethod
@@ -127,6 +130,8 @@ class RobotConfig(BaseModel):
     leg_templates: dict[str, LegTemplate] = Field(default_factory=dict, description="chains shared by legs")
     legs: tuple[LegConfig, ...] = Field(min_length=3)
     catalogue: str | None = Field(default=None, description="optional extra catalogue TOML, relative to file")
+    connectors: dict[str, ConnectorOverride] = Field(default_factory=dict, description="per joint module type "
+                                                     "(catalogue name): these lock fields over the catalogue's")
 
     @model_validator(mode="before")
     @classmethod
@@ -186,7 +191,14 @@ def robot_toml(cfg: RobotConfig, header: str = "") -> str:
         if value is not None:
             lines.append(f"{key} = {_toml_value(value)}")
     lines += ["", "[stance]", f"foot_reach_m = {cfg.stance.foot_reach_m!r}", f"height_m = {cfg.stance.height_m!r}"]
+    for module, over in cfg.connectors.items():
+        lines += ["", f"[connectors.{json.dumps(module)}]"] + [f"{k} = {_toml_value(v)}" for k, v in
+                                                              over.model_dump(exclude_unset=True).items()]
     for leg in cfg.legs:
         lines += ["", "[[legs]]"] + [f"{k} = {_toml_value(getattr(leg, k))}"
                                      for k in ("name", "mount_xyz_m", "mount_yaw_deg", "chain")]
+        if leg.connector is not None:
+            given = leg.connector.model_dump(exclude_unset=True)
+            fields = ", ".join(f"{k} = {_toml_value(v)}" for k, v in given.items())
+            lines.append(f"connector = {{ {fields} }}")
     return "\n".join(lines) + "\n"

@@ -8,6 +8,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from modgait.robot.connector import ConnectorSpec
+
 Vec3 = tuple[float, float, float]
 GeomKind = Literal["box", "capsule", "sphere", "cylinder"]
 JointRole = Literal["yaw", "hip", "knee", "roll"]  # hip: a leg's first pitch joint, knee: any later one
@@ -35,7 +37,9 @@ class Geom:
 
 @dataclass(frozen=True)
 class Joint:
-    """A revolute joint at the origin of its body, about `axis` (body frame), with a PD servo."""
+    """A revolute joint at the origin of its body, about `axis` (body frame), with a PD servo and the lock
+    (`connector`) joining its module to the module after it; `connector_axis` is the lock's axial direction
+    (the plug direction, from the joint along the chain) in the joint frame (robot/connector.py)."""
 
     name: str
     leg: int  # 1-based leg number
@@ -48,6 +52,8 @@ class Joint:
     velocity_limit_rad_s: float
     armature_kgm2: float
     acceleration_limit_rad_s2: float  # checked by deploy; the simulation ignores it
+    connector: ConnectorSpec
+    connector_axis: Vec3
 
 
 @dataclass(frozen=True)
@@ -163,3 +169,11 @@ class MultiBody:
     def joint_names(self) -> list[str]:
         """Joint names in column order."""
         return [j.name for j in self.joints]
+
+    def connector_specs(self) -> list[ConnectorSpec]:
+        """Each joint's lock, in joint order."""
+        return [j.connector for j in self.joints]
+
+    def connector_axes(self) -> NDArray[np.float64]:
+        """(n_joints, 3) each lock's axial direction in its joint frame."""
+        return np.array([j.connector_axis for j in self.joints], dtype=float).reshape(-1, 3)
