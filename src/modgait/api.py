@@ -93,7 +93,7 @@ class EvaluationResult:
 
 def build_weight(cfg: ProblemConfig) -> float:
     """The robot's weight (N) for a problem."""
-    return build_robot(cfg.robot).weight_n()
+    return build_robot(cfg.robot, cfg.package_path).weight_n()
 
 
 def evaluate(robot: str | ProblemConfig = "hexapod", gait: str = "tripod", terrain: str | dict[str, Any] = "flat",

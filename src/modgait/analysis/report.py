@@ -283,7 +283,7 @@ def write_report(run: Any, out: Any = None, curves: bool = True, n_samples: int 
     cv = None
     if curves and len(pareto):
         cv = solution_curves(data.problem, pareto[params].to_numpy(float), n_samples=n_samples, n_workers=workers)
-    robot = build_robot(data.problem.robot)
+    robot = build_robot(data.problem.robot, data.problem.package_path)
     legs = [f"{leg.leg} {leg.name}" for leg in robot.legs]
     o = data.optimize
     info = {

@@ -38,8 +38,8 @@ def _runtime(runner: str | None, workers: int | None) -> dict[str, Any]:
 
 
 @app.command()
-@problem_options("config", "robot", "gait", "terrain", "slope_deg", "step_height_m", "engine", "max_walk_s",
-                 "min_cycles", "allow_falls")
+@problem_options("config", "robot", "package_path", "gait", "terrain", "slope_deg", "step_height_m", "engine",
+                 "max_walk_s", "min_cycles", "allow_falls")
 def compare(
     problem: ProblemOptions = NO_PROBLEM, pop: PopOpt = None,
     generations: GenOpt = None, seed: SeedOpt = None,

@@ -39,14 +39,16 @@ def evaluate(
 
 
 @app.command("export-model")
-@problem_options("robot", "config", "terrain")
+@problem_options("robot", "package_path", "config", "terrain")
 def export_model(
     problem: ProblemOptions = NO_PROBLEM,
     fmt: Annotated[str, typer.Option("--format", help="mjcf | urdf")] = "mjcf",
     out: Annotated[Path, typer.Option("-o", "--out", help="output file")] = Path("robot.xml"),
 ) -> None:
-    """Write the robot's engine model (MJCF for MuJoCo, URDF for PyBullet) for inspection."""
-    print(f"wrote {export_model_file(problem_from_options(problem), fmt, out)}")
+    """Write the robot's engine model: MJCF for MuJoCo, or a standard URDF and its sidecar FILE.modgait.toml
+    (which --robot FILE.urdf reads back)."""
+    for path in export_model_file(problem_from_options(problem), fmt, out):
+        print(f"wrote {path}")
 
 
 @app.command()

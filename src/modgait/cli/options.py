@@ -17,7 +17,11 @@ from modgait.problem.config import ConfigFile, ProblemConfig, build_problem, rea
 from modgait.problem.optimize_config import default_gait
 
 ConfigOpt = Annotated[Path | None, typer.Option("--config", help="problem TOML file (see README)")]
-RobotOpt = Annotated[str | None, typer.Option("--robot", help="preset (quadruped, hexapod) or robot TOML file")]
+RobotOpt = Annotated[str | None, typer.Option("--robot", help="preset (quadruped, hexapod), robot TOML or URDF "
+                                                              "file")]
+PackagePathOpt = Annotated[list[Path] | None, typer.Option(
+    "--package-path", metavar="DIR", help="URDF robot: a folder holding ROS packages (package://NAME/... is "
+    "DIR/NAME/...); repeatable")]
 GaitOpt = Annotated[str | None, typer.Option("--gait", help="trot | tripod | tetrapod | wave | ripple | alternating | "
                                                            "custom")]
 PhasesOpt = Annotated[str | None, typer.Option("--phases", help="custom gait: comma-separated phase per leg")]
@@ -36,7 +40,8 @@ JsonOpt = Annotated[bool, typer.Option("--json", help="print one JSON object")]
 
 # The problem flags, in ProblemOptions' field order: the parameter name and its typer option.
 PROBLEM_FLAGS: dict[str, Any] = {
-    "config": ConfigOpt, "robot": RobotOpt, "gait": GaitOpt, "phases": PhasesOpt, "terrain": TerrainOpt,
+    "config": ConfigOpt, "robot": RobotOpt, "package_path": PackagePathOpt, "gait": GaitOpt, "phases": PhasesOpt,
+    "terrain": TerrainOpt,
     "slope_deg": SlopeOpt, "step_height_m": StepOpt, "friction": FrictionOpt, "engine": EngineOpt,
     "torque_max_nm": TorqueOpt, "max_walk_s": MaxWalkOpt, "min_cycles": MinCyclesOpt, "allow_falls": AllowFallsOpt,
 }
@@ -48,6 +53,7 @@ class ProblemOptions:
 
     config: Path | None = None
     robot: str | None = None
+    package_path: list[Path] | None = None
     gait: str | None = None
     phases: str | None = None
     terrain: str | None = None
@@ -74,6 +80,7 @@ class ProblemOptions:
                 raise UserError(f"--phases: '{self.phases}' must be comma-separated numbers in [0, 1)") from None
         return {
             "robot": self.robot, "engine": self.engine,
+            "package_path": None if self.package_path is None else tuple(str(p) for p in self.package_path),
             "gait": {"pattern": self.gait, "phases": ph},
             "terrain": {"kind": self.terrain, "slope_deg": self.slope_deg, "step_height_m": self.step_height_m,
                         "friction": self.friction},

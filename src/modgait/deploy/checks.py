@@ -88,15 +88,17 @@ def robot_of(traj: Trajectory) -> MultiBody:
         if resolve_robot_spec(prob["robot"]) != spec:
             raise _refuse(f"trajectory field 'robot': '{traj.robot}' is not the robot of its extra.problem "
                           f"('{prob['robot']}')", "re-export the trajectory")
+    packages = prob.get("package_path", ()) if isinstance(prob, Mapping) else ()
+    package_path = tuple(str(p) for p in packages) if isinstance(packages, list | tuple) else ()
     stored = traj.extra.get("robot")
     if isinstance(stored, Mapping):
-        check_robot_identity(spec, stored, "trajectory field 'extra.robot'")
+        check_robot_identity(spec, stored, "trajectory field 'extra.robot'", package_path)
     try:
-        robot = build_robot(spec)
+        robot = build_robot(spec, package_path)
     except UserError as exc:
         raise _refuse(f"trajectory field 'robot': '{traj.robot}' names no robot model ({exc}); every sample is "
                       "checked against the robot's own limits", "name a preset (hexapod, quadruped) or the robot "
-                      "TOML the trajectory is for") from None
+                      "TOML or URDF the trajectory is for") from None
     names = robot.joint_names()
     if traj.n_legs != robot.n_legs or traj.joint_names != names:
         raise _refuse(f"trajectory field 'joint_names': {traj.n_legs} legs {traj.joint_names[:3]}... do not match "

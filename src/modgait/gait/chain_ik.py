@@ -11,10 +11,15 @@ rule: robust near singular poses and for unreachable targets, whose closest reac
 Joint limits are an active set: a joint at a limit that the descent direction pushes further out is frozen for
 that step; every step is clipped into the ranges. A time series is solved warm-started from the previous time step (in
 blocks, coarse steps first: solve_series), so a path keeps its branch.
+
+A chain of the module catalogue lies along x and turns about coordinate axes (the fast path: plane rotations of
+the frame's columns); a chain read from a URDF may have any offsets and axes (`ChainGroup.general`: rotation
+matrices by Rodrigues' formula).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,11 +50,27 @@ class ChainGroup:
     lo: F64  # (L, J) joint ranges
     hi: F64
     joint_ids: NDArray[np.int64]  # (L, J) columns in the robot's joint vector
+    general: bool = False  # any axes and offsets (axis_vec, offsets), not coordinate axes along x
+    axis_vec: F64 | None = None  # (J, 3) unit axes in the leg frame (general chains)
+    offsets: F64 | None = None  # (L, J, 3) joint j to joint j + 1, the last to the foot centre (general chains)
 
     @property
     def n_joints(self) -> int:
         """Joints per leg."""
         return len(self.axis_index)
+
+    @property
+    def links(self) -> F64:
+        """What the forward kinematics walks along, one row per leg: segments (L, J) or offsets (L, J, 3)."""
+        return self.offsets if self.general and self.offsets is not None else self.segments
+
+    def first(self, j: int) -> ChainGroup:
+        """The chain of the first j joints (its 'foot' is joint j)."""
+        return dataclasses.replace(
+            self, axis_index=self.axis_index[:j], axis_sign=self.axis_sign[:j], segments=self.segments[:, :j],
+            lo=self.lo[:, :j], hi=self.hi[:, :j], joint_ids=self.joint_ids[:, :j],
+            axis_vec=None if self.axis_vec is None else self.axis_vec[:j],
+            offsets=None if self.offsets is None else self.offsets[:, :j])
 
 
 def _axis_code(axis: tuple[float, float, float]) -> tuple[int, float]:
@@ -67,20 +88,27 @@ def chain_groups(robot: MultiBody, legs: list[int]) -> list[ChainGroup]:
         codes = [_axis_code(a) for a in axes]
         kin: list[LegKinematics] = [robot.legs[i] for i in members]
         ranges = np.array([[robot.joints[j].range_rad for j in leg.joint_ids] for leg in kin], dtype=float)
+        coordinate = all(sum(c != 0.0 for c in a) == 1 and max(abs(c) for c in a) == 1.0 for a in axes)
+        general = not coordinate or not all(leg.along_x for leg in kin)
         out.append(ChainGroup(tuple(members), tuple(c[0] for c in codes), tuple(c[1] for c in codes),
                               np.array([leg.segments_m for leg in kin], dtype=float), ranges[..., 0],
-                              ranges[..., 1], np.array([leg.joint_ids for leg in kin], dtype=np.int64)))
+                              ranges[..., 1], np.array([leg.joint_ids for leg in kin], dtype=np.int64),
+                              general=general,
+                              axis_vec=np.array(axes, dtype=float) if general else None,
+                              offsets=np.array([leg.offsets() for leg in kin], dtype=float) if general else None))
     return out
 
 
 def chain_fk(g: ChainGroup, q: F64) -> F64:
     """Foot centres (..., L, 3) in the leg frames for joint angles q (..., L, J)."""
-    return _fk(g, g.segments, q, jacobian=False)[0]
+    return _fk(g, g.links, q, jacobian=False)[0]
 
 
 def _fk(g: ChainGroup, segments: F64, q: F64, jacobian: bool) -> tuple[F64, F64 | None]:
-    """Foot centres (..., R, 3) for q (..., R, J) with segments (R, J) per row R; with `jacobian`, also the
-    Jacobian d foot / d q (..., R, 3, J)."""
+    """Foot centres (..., R, 3) for q (..., R, J) with segments (R, J) per row R (general chains: offsets
+    (R, J, 3)); with `jacobian`, also the Jacobian d foot / d q (..., R, 3, J)."""
+    if g.general:
+        return _fk_general(g, segments, q, jacobian)
     lead = q.shape[:-1]
     cols = [np.zeros(lead + (3,)) for _ in range(3)]  # the current body frame's axes, in the leg frame
     for i in range(3):
@@ -99,10 +127,37 @@ def _fk(g: ChainGroup, segments: F64, q: F64, jacobian: bool) -> tuple[F64, F64 
         p = p + segments[:, j, None] * cols[0]
     if not jacobian:
         return p, None
+    return p, _jacobian(p, pos, axes)
+
+
+def _jacobian(p: F64, pos: list[F64], axes: list[F64]) -> F64:
+    """d foot / d q (..., R, 3, J) of revolute joints at pos[j] about axes[j] (leg frame), foot at p."""
     w = np.stack(axes, axis=-2)
     r = p[..., None, :] - np.stack(pos, axis=-2)
     jac = _cross(w, r)  # (..., R, J, 3): d foot / d q_j = w_j x (foot - p_j)
-    return p, np.swapaxes(jac, -1, -2)
+    return np.swapaxes(jac, -1, -2)
+
+
+def _fk_general(g: ChainGroup, offsets: F64, q: F64, jacobian: bool) -> tuple[F64, F64 | None]:
+    """_fk for any axes (g.axis_vec) and offsets (R, J, 3): each joint a rotation by Rodrigues' formula."""
+    assert g.axis_vec is not None
+    lead = q.shape[:-1]
+    rot = np.broadcast_to(np.eye(3), lead + (3, 3))
+    p = np.zeros(lead + (3,))
+    pos: list[F64] = []
+    axes: list[F64] = []
+    for j in range(g.n_joints):
+        a = g.axis_vec[j]
+        k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+        if jacobian:
+            pos.append(p)
+            axes.append(rot @ a)
+        qj = q[..., j, None, None]
+        rot = rot @ (np.eye(3) + np.sin(qj) * k + (1.0 - np.cos(qj)) * (k @ k))
+        p = p + (rot @ offsets[:, j, :, None])[..., 0]
+    if not jacobian:
+        return p, None
+    return p, _jacobian(p, pos, axes)
 
 
 def _cross(a: F64, b: F64) -> F64:
@@ -136,7 +191,7 @@ def dls(g: ChainGroup, target: F64, q0: F64, posture: F64, max_iter: int) -> tup
             break
         qa = q[idx]  # (M, J): the elements still moving
         lo, hi = g.lo[idx[1]], g.hi[idx[1]]
-        foot, jac = _fk(g, g.segments[idx[1]], qa, jacobian=True)
+        foot, jac = _fk(g, g.links[idx[1]], qa, jacobian=True)
         assert jac is not None
         e = target[idx] - foot
         grad = np.einsum("mij,mi->mj", jac, e) + w2 * (posture[idx] - qa)  # descent direction
@@ -235,8 +290,6 @@ def joint_heights(g: ChainGroup, q: F64) -> F64:
     lead = q.shape[:-1]
     out = np.empty(lead + (g.n_joints,))
     for j in range(1, g.n_joints):
-        sub = ChainGroup(g.legs, g.axis_index[:j], g.axis_sign[:j], g.segments[:, :j], g.lo[:, :j], g.hi[:, :j],
-                         g.joint_ids[:, :j])
-        out[..., j - 1] = chain_fk(sub, q[..., :j])[..., 2]
+        out[..., j - 1] = chain_fk(g.first(j), q[..., :j])[..., 2]
     out[..., -1] = chain_fk(g, q)[..., 2]
     return out

@@ -62,7 +62,7 @@ def run_meta(cfg: OptimizeConfig) -> dict[str, Any]:
     versions["python"] = platform.python_version()
     return {"seed": cfg.seed, "versions": versions, "host": socket.gethostname(), "platform": platform.platform(),
             "created": datetime.now(UTC).isoformat(timespec="seconds"), "argv": sys.argv[1:],
-            "robot": robot_identity(cfg.problem.robot)}
+            "robot": robot_identity(cfg.problem.robot, cfg.problem.package_path)}
 
 
 def _evaluator(cfg: OptimizeConfig) -> Evaluator:

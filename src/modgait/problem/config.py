@@ -52,6 +52,7 @@ class ProblemConfig(BaseModel):
         return {**data, "sim": sim}
 
     robot: str = "hexapod"
+    package_path: tuple[str, ...] = Field(default=(), description="URDF robot: folders holding its ROS packages")
     engine: str = "mujoco"
     gait: GaitConfig = GaitConfig()
     terrain: TerrainConfig = TerrainConfig()
@@ -64,6 +65,12 @@ class ProblemConfig(BaseModel):
     def _absolute_robot(cls, v: str) -> str:
         """A robot TOML is stored by its absolute path: a relative one would name another file elsewhere."""
         return resolve_robot_spec(v)
+
+    @field_validator("package_path")
+    @classmethod
+    def _absolute_packages(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        """Package folders are stored absolute, like the robot."""
+        return tuple(str(Path(p).expanduser().resolve()) for p in v)
 
 
 # Simulation settings added after results were first stored, with the value a result stored without them was
@@ -150,8 +157,11 @@ def build_problem(config: ConfigFile | None, overrides: dict[str, Any]) -> Probl
     if config is not None:
         data = dict(config.problem)
         source = config.source
-        if isinstance(data.get("robot"), str) and data["robot"].endswith(".toml"):
+        if isinstance(data.get("robot"), str) and data["robot"].endswith((".toml", ".urdf")):
             data["robot"] = str((config.base_dir / data["robot"]).resolve())
+        if isinstance(data.get("package_path"), list):
+            data["package_path"] = [str((config.base_dir / p).resolve()) if isinstance(p, str) else p
+                                    for p in data["package_path"]]
     return parse_problem(_merge(data, _prune(overrides)), source)
 
 

@@ -80,7 +80,7 @@ class Evaluator:
 
     def __init__(self, cfg: ProblemConfig) -> None:
         self.cfg = cfg
-        self.robot = build_robot(cfg.robot)
+        self.robot = build_robot(cfg.robot, cfg.package_path)
         check_torque_limit(cfg.objectives.torque_max_nm, self.robot)
         self.pattern: Pattern = get_pattern(cfg.gait.pattern, self.robot.n_legs, cfg.gait.phases)
         self.lower, self.upper = vector_bounds(cfg.gait.bounds, self.pattern)

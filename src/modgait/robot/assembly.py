@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections import Counter
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +24,19 @@ from modgait.robot.catalogue import (
 )
 from modgait.robot.config import RobotConfig, load_robot_config, split_chain_item
 from modgait.robot.connector import ConnectorSpec
-from modgait.robot.multibody import AXES, Body, Geom, Joint, JointRole, LegKinematics, MultiBody, Vec3
+from modgait.robot.multibody import (
+    AXES,
+    Body,
+    Geom,
+    Inertia6,
+    Joint,
+    JointRole,
+    LegKinematics,
+    MultiBody,
+    Vec3,
+    combine_mass,
+)
+from modgait.robot.urdf_import import load_urdf_robot
 
 _AXES = {"x": np.array([1.0, 0, 0]), "y": np.array([0, 1.0, 0]), "z": np.array([0, 0, 1.0])}
 _AXIS_NAME = {"yaw": "z", "pitch": "y", "roll": "x"}  # the motor cylinder's axis for each orientation
@@ -58,15 +71,8 @@ class _BodyBuilder:
         local = np.diag(inertia) if inertia is not None else _solid_inertia(geom.kind, mass, geom.size, axis)
         self.parts.append((mass, np.array(geom.pos), local))
 
-    def mass_properties(self) -> tuple[float, Vec3, tuple[float, float, float, float, float, float]]:
-        m = float(sum(p[0] for p in self.parts))
-        com = np.sum([p[0] * p[1] for p in self.parts], axis=0) / m
-        inertia = np.zeros((3, 3))
-        for mass, pos, local in self.parts:
-            d = pos - com
-            inertia += local + mass * (np.dot(d, d) * np.eye(3) - np.outer(d, d))
-        full = (inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2])
-        return m, (float(com[0]), float(com[1]), float(com[2])), tuple(float(v) for v in full)  # type: ignore[return-value]
+    def mass_properties(self) -> tuple[float, Vec3, Inertia6]:
+        return combine_mass(self.parts)
 
 
 AnyModule = BodyModule | JointModule | LinkModule | FootModule
@@ -232,8 +238,16 @@ def assemble(cfg: RobotConfig, catalogue: Catalogue | None = None) -> MultiBody:
                      cfg.stance.height_m, half, cfg.payload_kg)  # type: ignore[arg-type]
 
 
-def build_robot(spec: str) -> MultiBody:
-    """Load a preset name or TOML path and assemble it (with the file's extra catalogue, if any)."""
+def is_urdf(spec: str) -> bool:
+    """Whether a robot spec names a URDF file (by its suffix)."""
+    return spec.lower().endswith(".urdf")
+
+
+def build_robot(spec: str, package_path: Sequence[str] = ()) -> MultiBody:
+    """Load a preset name, robot TOML or URDF (with its sidecar) and assemble it (with the TOML's extra catalogue,
+    if any); `package_path`: where a URDF's package:// meshes are looked for."""
+    if is_urdf(spec):
+        return load_urdf_robot(Path(spec), package_path)
     cfg, path = load_robot_config(spec)
     cat = None
     if cfg.catalogue is not None:

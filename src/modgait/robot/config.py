@@ -167,11 +167,12 @@ def load_robot_config(spec: str) -> tuple[RobotConfig, Path | None]:
         return parse_robot(tomllib.loads(text), f"preset {spec}"), None
     path = Path(spec)
     if not path.suffix == ".toml" and not path.exists():
-        raise UserError(f"--robot: unknown preset '{spec}'; use one of {', '.join(PRESETS)} or a .toml file")
+        raise UserError(f"--robot: unknown preset '{spec}'; use one of {', '.join(PRESETS)} or a .toml or .urdf file")
     return parse_robot(read_toml(path), str(path)), path
 
 
-def _toml_value(v: object) -> str:
+def toml_value(v: object) -> str:
+    """A TOML value (bool, number, string or array of them)."""
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, int | float):
@@ -179,7 +180,7 @@ def _toml_value(v: object) -> str:
     if isinstance(v, str):
         return json.dumps(v)  # a JSON string is a TOML basic string
     if isinstance(v, list | tuple):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
     raise TypeError(f"no TOML form for {v!r}")
 
 
@@ -189,13 +190,13 @@ def robot_toml(cfg: RobotConfig, header: str = "") -> str:
     for key in ("name", "body", "catalogue", "payload_kg"):
         value = getattr(cfg, key)
         if value is not None:
-            lines.append(f"{key} = {_toml_value(value)}")
+            lines.append(f"{key} = {toml_value(value)}")
     lines += ["", "[stance]", f"foot_reach_m = {cfg.stance.foot_reach_m!r}", f"height_m = {cfg.stance.height_m!r}"]
     for module, over in cfg.connectors.items():
         lines += ["", f"[connectors.{json.dumps(module)}]"] + [f"{k} = {_toml_value(v)}" for k, v in
                                                               over.model_dump(exclude_unset=True).items()]
     for leg in cfg.legs:
-        lines += ["", "[[legs]]"] + [f"{k} = {_toml_value(getattr(leg, k))}"
+        lines += ["", "[[legs]]"] + [f"{k} = {toml_value(getattr(leg, k))}"
                                      for k in ("name", "mount_xyz_m", "mount_yaw_deg", "chain")]
         if leg.connector is not None:
             given = leg.connector.model_dump(exclude_unset=True)

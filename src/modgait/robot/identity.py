@@ -1,4 +1,5 @@
-"""A robot as content, not a path: the robot TOML and every catalogue it pulls in, each with its SHA-256.
+"""A robot as content, not a path: the robot TOML and every catalogue it pulls in (a URDF robot: the URDF, its
+sidecar and every collision mesh), each with its SHA-256.
 
 A run, a trajectory file and a deploy all name a robot by its spec (a preset name, or the absolute path of a
 robot TOML). What that spec means can change under them: the file is edited, its extra catalogue is edited,
@@ -10,20 +11,22 @@ else now.
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from modgait.core.errors import UserError
 from modgait.robot.config import PRESETS, load_robot_config
+from modgait.robot.urdf_import import urdf_files, urdf_robot_name
 
 PACKAGE_PREFIX = "modgait:"  # files shipped with modgait are named "modgait:robot/catalogue.toml"
 
 
 def resolve_robot_spec(spec: str) -> str:
-    """A robot TOML path made absolute (so that it names the same file from any folder); anything else as it is."""
-    if spec in PRESETS or not (spec.endswith(".toml") or Path(spec).is_file()):
+    """A robot TOML or URDF path made absolute (so that it names the same file from any folder); anything else as
+    it is."""
+    if spec in PRESETS or not (spec.endswith((".toml", ".urdf")) or Path(spec).is_file()):
         return spec
     return str(Path(spec).expanduser().resolve())
 
@@ -44,14 +47,23 @@ def _read(path: Path, role: str) -> bytes:
                         "start from a robot that exists") from None
 
 
-def robot_identity(spec: str) -> dict[str, Any]:
+def robot_identity(spec: str, package_path: Sequence[str] = ()) -> dict[str, Any]:
     """What ``spec`` means now: {"spec", "name", "files": [{"role", "path", "sha256"}, ...], "sha256"}.
 
     Files in load order; role is "robot TOML" (the file, or the preset's), "module catalogue" (the built-in one,
-    always merged under) or "extra catalogue" (the robot's own ``catalogue = ...``). The top-level
-    sha256 covers every file.
+    always merged under) or "extra catalogue" (the robot's own ``catalogue = ...``); for a URDF robot "robot
+    URDF", "URDF sidecar" (when there is one) and "collision mesh" (each, found through `package_path` as the
+    loader finds it). The top-level sha256 covers every file.
     """
     files: list[tuple[str, str, bytes]] = []
+    if spec.lower().endswith(".urdf"):
+        urdf = Path(resolve_robot_spec(spec))
+        for role, path in urdf_files(urdf, package_path):
+            files.append((role, str(path), _read(path, role)))
+        name = urdf_robot_name(urdf)
+        listed = [{"role": role, "path": p, "sha256": _sha256(data)} for role, p, data in files]
+        combined = _sha256("\n".join(f"{f['role']}={f['sha256']}" for f in listed).encode())
+        return {"spec": resolve_robot_spec(spec), "name": name, "files": listed, "sha256": combined}
     if spec in PRESETS:
         files.append(("robot TOML", *_package_file(f"presets/{spec}.toml")))
     else:
@@ -68,13 +80,13 @@ def robot_identity(spec: str) -> dict[str, Any]:
     return {"spec": resolve_robot_spec(spec), "name": cfg.name, "files": listed, "sha256": combined}
 
 
-def check_robot_identity(spec: str, stored: Mapping[str, Any], where: str) -> None:
+def check_robot_identity(spec: str, stored: Mapping[str, Any], where: str, package_path: Sequence[str] = ()) -> None:
     """UserError unless ``spec`` still means the robot ``stored`` (a robot_identity) recorded in ``where``.
 
     The message names the first file whose content changed (or that appeared / went missing) and both hashes.
     """
     try:
-        now = robot_identity(spec)
+        now = robot_identity(spec, package_path)
     except UserError as exc:
         raise UserError(f"{where}: its robot '{spec}' cannot be loaded any more ({exc}); fix: restore the robot "
                         "files it was made with") from None

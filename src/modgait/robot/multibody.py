@@ -11,7 +11,9 @@ from numpy.typing import NDArray
 from modgait.robot.connector import ConnectorSpec
 
 Vec3 = tuple[float, float, float]
-GeomKind = Literal["box", "capsule", "sphere", "cylinder"]
+GeomKind = Literal["box", "capsule", "sphere", "cylinder", "mesh"]
+Quat = tuple[float, float, float, float]  # w x y z
+Inertia6 = tuple[float, float, float, float, float, float]  # ixx iyy izz ixy ixz iyz
 JointRole = Literal["yaw", "hip", "knee", "roll"]  # hip: a leg's first pitch joint, knee: any later one
 # Joint axes in the leg's frame (x along the leg at zero angles, z up) for the three orientations a joint module
 # can be mounted in; positive pitch lifts the leg.
@@ -20,10 +22,26 @@ ANALYTIC_AXES = (AXES["yaw"], AXES["pitch"], AXES["pitch"])  # the yaw-pitch-pit
 
 
 @dataclass(frozen=True)
+class MeshShape:
+    """A collision mesh as its convex hull (what MuJoCo and PyBullet collide with), in the geom's frame.
+
+    `file` and `scale` name the source (a URDF's mesh file, absolute path) for model export; `vertices` and
+    `faces` (triangles, indices into vertices) are the hull of the scaled source mesh.
+    """
+
+    file: str
+    scale: Vec3
+    vertices: tuple[Vec3, ...]
+    faces: tuple[tuple[int, int, int], ...]
+
+
+@dataclass(frozen=True)
 class Geom:
     """A collision/visual shape fixed to a body (pose in the body frame).
 
-    box: size = half extents; sphere: (radius,); capsule/cylinder: (radius, half length) along `axis`.
+    box: size = half extents; sphere: (radius,); capsule/cylinder: (radius, half length) along `axis`;
+    mesh: size = (), the shape in `mesh`. `quat` turns a box or mesh from the body axes (identity for every
+    catalogue robot).
     """
 
     name: str
@@ -33,6 +51,8 @@ class Geom:
     axis: Vec3 = (0.0, 0.0, 1.0)
     is_foot: bool = False
     rgba: tuple[float, float, float, float] = (0.6, 0.6, 0.65, 1.0)
+    quat: Quat = (1.0, 0.0, 0.0, 0.0)
+    mesh: MeshShape | None = None
 
 
 @dataclass(frozen=True)
@@ -77,7 +97,9 @@ class LegKinematics:
 
     At zero joint angles the chain lies along x: joint k + 1 sits segments_m[k] beyond joint k, the foot centre
     segments_m[-1] beyond the last joint; each joint turns its body about axes[k] (its body frame = the leg frame
-    turned by the joints before it).
+    turned by the joints before it). A chain that does not lie along x (a leg read from a URDF) gives `offsets_m`
+    instead: per joint, the vector (leg frame, zero angles) to the next joint, the last one to the foot centre;
+    segments_m then holds their lengths.
     """
 
     leg: int
@@ -91,11 +113,21 @@ class LegKinematics:
     foot_body: int
     foot_friction: float
     stand_foot_base: Vec3  # nominal standing foot centre in the base frame
+    offsets_m: tuple[Vec3, ...] = ()  # empty: the chain lies along x (segments_m[k], 0, 0)
+
+    @property
+    def along_x(self) -> bool:
+        """Whether the chain lies along the leg's x axis at zero angles (no offsets_m)."""
+        return not self.offsets_m
 
     @property
     def analytic(self) -> bool:
-        """A yaw-pitch-pitch leg: solved in closed form (gait/ik.py), every other chain numerically."""
-        return self.axes == ANALYTIC_AXES
+        """A yaw-pitch-pitch leg along x: solved in closed form (gait/ik.py), every other chain numerically."""
+        return self.axes == ANALYTIC_AXES and self.along_x and all(s > 0 for s in self.segments_m)
+
+    def offsets(self) -> tuple[Vec3, ...]:
+        """Per joint, the vector to the next joint (the last: to the foot centre), leg frame at zero angles."""
+        return self.offsets_m or tuple((s, 0.0, 0.0) for s in self.segments_m)
 
     @property
     def coxa_m(self) -> float:
@@ -177,3 +209,18 @@ class MultiBody:
     def connector_axes(self) -> NDArray[np.float64]:
         """(n_joints, 3) each lock's axial direction in its joint frame."""
         return np.array([j.connector_axis for j in self.joints], dtype=float).reshape(-1, 3)
+
+
+def combine_mass(parts: list[tuple[float, NDArray[np.float64], NDArray[np.float64]]]) -> tuple[float, Vec3, Inertia6]:
+    """Mass, centre of mass and inertia about it (ixx iyy izz ixy ixz iyz) of rigidly joined parts.
+
+    Each part: (mass, its centre of mass, its 3x3 inertia about that centre), all in one frame.
+    """
+    m = float(sum(p[0] for p in parts))
+    com = np.sum([p[0] * p[1] for p in parts], axis=0) / m
+    inertia = np.zeros((3, 3))
+    for mass, pos, local in parts:
+        d = pos - com
+        inertia += local + mass * (np.dot(d, d) * np.eye(3) - np.outer(d, d))
+    full = (inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2])
+    return m, (float(com[0]), float(com[1]), float(com[2])), tuple(float(v) for v in full)  # type: ignore[return-value]

@@ -20,10 +20,23 @@ def _f(v: object) -> str:
     return f"{float(v):.9g}"  # type: ignore[arg-type]
 
 
+IDENTITY_QUAT = (1.0, 0.0, 0.0, 0.0)
+
+
+def mesh_asset_name(g: Geom) -> str:
+    """The <mesh> asset of a mesh geom."""
+    return g.name + "_mesh"
+
+
 def _geom_attrs(g: Geom) -> dict[str, str]:
     a: dict[str, str] = {"name": g.name, "rgba": _f(g.rgba)}
-    if g.kind == "box":
-        a.update(type="box", size=_f(g.size), pos=_f(g.pos))
+    if g.kind in ("box", "mesh"):
+        if g.kind == "box":
+            a.update(type="box", size=_f(g.size), pos=_f(g.pos))
+        else:  # MuJoCo collides with the mesh's convex hull (the hull is what the asset holds)
+            a.update(type="mesh", mesh=mesh_asset_name(g), pos=_f(g.pos))
+        if g.quat != IDENTITY_QUAT:
+            a["quat"] = _f(g.quat)
     elif g.kind == "sphere":
         a.update(type="sphere", size=_f(g.size[0]), pos=_f(g.pos))
     else:
@@ -96,6 +109,11 @@ def to_mjcf(robot: MultiBody, terrain: TerrainConfig, dt: float, substeps: int =
     ET.SubElement(asset, "texture", name="grid", type="2d", builtin="checker", rgb1=".82 .84 .86",
                   rgb2=".62 .66 .7", width="512", height="512")
     ET.SubElement(asset, "material", name="grid", texture="grid", texrepeat="8 8", reflectance="0.1")
+    for b in robot.bodies:
+        for g in b.geoms:
+            if g.mesh is not None:
+                ET.SubElement(asset, "mesh", name=mesh_asset_name(g), vertex=_f(np.ravel(g.mesh.vertices)),
+                              face=" ".join(str(i) for f in g.mesh.faces for i in f))
     ET.SubElement(root, "default")
     world = ET.SubElement(root, "worldbody")
     ET.SubElement(world, "light", pos="0 0 4", dir="0 0 -1", directional="true")

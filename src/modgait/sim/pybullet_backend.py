@@ -126,6 +126,21 @@ class Kinematics:
         return pos[:, fb] + _qrot(quat[:, fb], np.broadcast_to(self.foot_offset, pos[:, fb].shape))
 
 
+def write_hulls(robot: MultiBody, folder: Path) -> dict[str, str]:
+    """Each mesh geom's convex hull as an OBJ file in `folder` (the hull MuJoCo collides with): {geom: file}."""
+    out: dict[str, str] = {}
+    for b in robot.bodies:
+        for g in b.geoms:
+            if g.mesh is None:
+                continue
+            lines = [f"v {x:.17g} {y:.17g} {z:.17g}" for x, y, z in g.mesh.vertices]
+            lines += [f"f {a + 1} {b_ + 1} {c + 1}" for a, b_, c in g.mesh.faces]
+            path = folder / f"{g.name}.obj"
+            atomic_write_text(path, "\n".join(lines) + "\n")
+            out[g.name] = str(path)
+    return out
+
+
 _OPEN: weakref.WeakSet[PybulletSim] = weakref.WeakSet()
 
 
@@ -167,7 +182,7 @@ class PybulletSim:
         _OPEN.add(self)
         self._dir = tempfile.TemporaryDirectory(prefix="modgait-pb-")
         self.urdf_path = os.path.join(self._dir.name, f"{robot.name}.urdf")
-        atomic_write_text(Path(self.urdf_path), to_urdf(robot))
+        atomic_write_text(Path(self.urdf_path), to_urdf(robot, mesh_files=write_hulls(robot, Path(self._dir.name))))
         self.kin = Kinematics(robot)
         self.kp, self.kd = robot.gains()
         self.limit = robot.torque_limits()

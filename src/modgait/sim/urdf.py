@@ -6,12 +6,18 @@ effort and velocity limits. Each foot sphere gets its own link on a fixed joint 
 `leg1_foot`) so that engine contact points tell foot contacts from other contacts of the same leg segment; it
 carries a token mass `FOOT_LINK_MASS_KG` that is taken out of its parent link, so the total mass, centre of mass
 and inertia of every rigid body are those of the MultiBody exactly. The terrain is not part of the URDF.
+
+URDF has no capsule: `capsules="native"` writes PyBullet's own `<capsule>` element (the PyBullet backend's model),
+`capsules="split"` the same solid as standard URDF, a cylinder and a sphere at each end (`export-model`). A mesh
+geom names its source file (or the file `mesh_files` maps its name to, e.g. the hull the PyBullet backend writes).
 """
 
 from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
+from collections.abc import Mapping
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,7 +31,7 @@ _FOOT_LINK_INERTIA = 1e-9  # kg m^2, token inertia of a foot link
 def _f(v: object) -> str:
     if isinstance(v, (tuple, list, np.ndarray)):
         return " ".join(_f(x) for x in v)
-    return f"{float(v):.9g}"  # type: ignore[arg-type]
+    return f"{float(v):.17g}"  # type: ignore[arg-type]  # exact: read back, the model is the MultiBody's
 
 
 def rpy_z_to(axis: tuple[float, float, float]) -> tuple[float, float, float]:
@@ -38,14 +44,32 @@ def rpy_z_to(axis: tuple[float, float, float]) -> tuple[float, float, float]:
     return (0.0, pitch, yaw)
 
 
-def _geometry(parent: ET.Element, g: Geom, pos: NDArray[np.float64]) -> None:
+def quat_to_rpy(q: tuple[float, float, float, float]) -> tuple[float, float, float]:
+    """Roll-pitch-yaw (URDF: R = Rz(yaw) Ry(pitch) Rx(roll)) of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = q
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return (roll, pitch, yaw)
+
+
+Capsules = Literal["native", "split"]
+
+
+def _geometry(parent: ET.Element, g: Geom, pos: NDArray[np.float64], mesh_files: Mapping[str, str]) -> None:
     """Add <origin> and <geometry> of a geom at `pos` (link frame) to a <visual>/<collision> element."""
-    if g.kind in ("box", "sphere"):
-        ET.SubElement(parent, "origin", xyz=_f(pos), rpy="0 0 0")
+    if g.kind in ("box", "sphere", "mesh"):
+        ET.SubElement(parent, "origin", xyz=_f(pos), rpy=_f(quat_to_rpy(g.quat)) if g.kind != "sphere" else "0 0 0")
     else:
         ET.SubElement(parent, "origin", xyz=_f(pos), rpy=_f(rpy_z_to(g.axis)))
     geo = ET.SubElement(parent, "geometry")
-    if g.kind == "box":
+    if g.kind == "mesh":
+        assert g.mesh is not None
+        if g.name in mesh_files:
+            ET.SubElement(geo, "mesh", filename=mesh_files[g.name])
+        else:
+            ET.SubElement(geo, "mesh", filename=g.mesh.file, scale=_f(g.mesh.scale))
+    elif g.kind == "box":
         ET.SubElement(geo, "box", size=_f([2 * s for s in g.size]))
     elif g.kind == "sphere":
         ET.SubElement(geo, "sphere", radius=_f(g.size[0]))
@@ -57,13 +81,34 @@ def _geometry(parent: ET.Element, g: Geom, pos: NDArray[np.float64]) -> None:
         ET.SubElement(geo, "capsule", radius=_f(r), length=_f(2 * max(half - r, 1e-4)))
 
 
-def _add_geom(link: ET.Element, g: Geom, pos: NDArray[np.float64]) -> None:
+def split_capsule(g: Geom) -> list[Geom]:
+    """A capsule as standard URDF shapes: the cylinder between its caps' centres and a sphere at each end.
+
+    The union is the capsule's solid (the MJCF's: round caps within the segment's length); the cylinder keeps
+    the capsule's name, the spheres are NAME_cap0 and NAME_cap1.
+    """
+    r, half = g.size
+    inner = max(half - r, 1e-4)
+    p, ax = np.asarray(g.pos, dtype=float), np.asarray(g.axis, dtype=float)
+    cyl = Geom(g.name, "cylinder", (r, inner), g.pos, g.axis, rgba=g.rgba)
+    caps = [Geom(f"{g.name}_cap{k}", "sphere", (r,), tuple(float(v) for v in p + sgn * inner * ax),  # type: ignore[arg-type]
+                 rgba=g.rgba) for k, sgn in enumerate((-1.0, 1.0))]
+    return [cyl, *caps]
+
+
+def _add_geom(link: ET.Element, g: Geom, pos: NDArray[np.float64], capsules: Capsules = "native",
+              mesh_files: Mapping[str, str] | None = None) -> None:
+    if g.kind == "capsule" and capsules == "split":
+        for part in split_capsule(g):
+            _add_geom(link, part, pos + np.asarray(part.pos) - np.asarray(g.pos), capsules, mesh_files)
+        return
+    files = mesh_files or {}
     vis = ET.SubElement(link, "visual", name=g.name)
-    _geometry(vis, g, pos)
+    _geometry(vis, g, pos, files)
     mat = ET.SubElement(vis, "material", name=g.name + "_mat")
     ET.SubElement(mat, "color", rgba=_f(g.rgba))
     col = ET.SubElement(link, "collision", name=g.name)
-    _geometry(col, g, pos)
+    _geometry(col, g, pos, files)
 
 
 def _inertial(link: ET.Element, mass: float, com: NDArray[np.float64], tensor: NDArray[np.float64]) -> None:
@@ -99,8 +144,12 @@ def foot_link_name(g: Geom) -> str:
     return g.name
 
 
-def to_urdf(robot: MultiBody) -> str:
-    """URDF of the robot alone (no terrain): floating base link `base`, revolute joints, fixed foot links."""
+def to_urdf(robot: MultiBody, capsules: Capsules = "native", mesh_files: Mapping[str, str] | None = None) -> str:
+    """URDF of the robot alone (no terrain): floating base link `base`, revolute joints, fixed foot links.
+
+    capsules: "native" (PyBullet's <capsule>) or "split" (standard URDF: cylinder + end spheres); mesh_files:
+    a file per mesh geom name in place of its source file.
+    """
     root = ET.Element("robot", name=robot.name)
     links: dict[int, ET.Element] = {}
     feet: list[tuple[int, Geom]] = []
@@ -117,7 +166,7 @@ def to_urdf(robot: MultiBody) -> str:
             if g.is_foot:
                 feet.append((bi, g))
             else:
-                _add_geom(link, g, np.asarray(g.pos, dtype=float))
+                _add_geom(link, g, np.asarray(g.pos, dtype=float), capsules, mesh_files)
     for bi, b in enumerate(robot.bodies):
         if bi == 0:
             continue

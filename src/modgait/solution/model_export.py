@@ -9,19 +9,25 @@ from modgait.core.errors import UserError
 from modgait.core.outputs import check_output_file
 from modgait.problem.config import ProblemConfig
 from modgait.robot.assembly import build_robot
+from modgait.robot.urdf_sidecar import sidecar_path, sidecar_toml
 from modgait.sim.mjcf import to_mjcf
-from modgait.sim.urdf import to_urdf
+from modgait.sim.urdf import foot_link_name, to_urdf
 
 
-def export_model_file(cfg: ProblemConfig, fmt: str, out: Path) -> Path:
-    """Write the MJCF (`mjcf`) or URDF (`urdf`) of the robot to `out`."""
-    check_output_file(out, "-o")
-    robot = build_robot(cfg.robot)
-    if fmt == "mjcf":
-        text = to_mjcf(robot, cfg.terrain, cfg.sim.dt, cfg.sim.substeps, cfg.sim.contact)
-    elif fmt == "urdf":
-        text = to_urdf(robot)
-    else:
+def export_model_file(cfg: ProblemConfig, fmt: str, out: Path) -> list[Path]:
+    """Write the MJCF (`mjcf`) or URDF (`urdf`: standard URDF, capsules as cylinder + end spheres, and its
+    sidecar FILE.modgait.toml, which `--robot FILE.urdf` reads back) of the robot; returns the files written."""
+    if fmt not in ("mjcf", "urdf"):
         raise UserError(f"--format: unknown format '{fmt}'; use mjcf or urdf")
-    atomic_write_text(out, text)
-    return out
+    check_output_file(out, "-o")
+    robot = build_robot(cfg.robot, cfg.package_path)
+    if fmt == "mjcf":
+        atomic_write_text(out, to_mjcf(robot, cfg.terrain, cfg.sim.dt, cfg.sim.substeps, cfg.sim.contact))
+        return [out]
+    side = sidecar_path(out)
+    check_output_file(side, "-o (its sidecar)")
+    feet = [foot_link_name(g) for leg in robot.legs for g in robot.bodies[leg.foot_body].geoms if g.is_foot]
+    atomic_write_text(out, to_urdf(robot, capsules="split"))
+    atomic_write_text(side, sidecar_toml(robot, feet, f"sidecar of {out.name}: what the URDF has no place for "
+                                                      "(docs/robot.md, From a URDF)"))
+    return [out, side]

@@ -100,7 +100,8 @@ def build_trajectory(ev: Evaluator, x: NDArray[np.float64], rate_hz: float, metr
         "producer": f"modgait {__version__}",
         "source": source or {"kind": "options"},
         "problem": cfg.model_dump(mode="json"),
-        "robot": robot_identity(cfg.robot),  # what the robot spec meant: deploy and replay refuse another robot
+        # what the robot spec meant: deploy and replay refuse another robot
+        "robot": robot_identity(cfg.robot, cfg.package_path),
         "x": [float(v) for v in x],
         "params": dict(zip(variable_names(nl), [float(v) for v in x], strict=True)),
         "control_hz": cfg.sim.control_hz,
@@ -159,14 +160,15 @@ def problem_of(traj: Trajectory) -> ProblemConfig:
         raise UserError(format_validation_error(exc, "trajectory extra.problem")) from None
 
 
-def check_trajectory_robot(traj: Trajectory, spec: str) -> None:
-    """UserError unless the file's robot field and extra.robot (when recorded) still mean the robot ``spec``."""
+def check_trajectory_robot(traj: Trajectory, spec: str, package_path: tuple[str, ...] = ()) -> None:
+    """UserError unless the file's robot field and extra.robot (when recorded) still mean the robot ``spec``
+    (a URDF robot's meshes found through `package_path`)."""
     if resolve_robot_spec(traj.robot) != spec:
         raise UserError(f"trajectory field 'robot': '{traj.robot}' is not the robot of its extra.problem "
                         f"('{spec}'); fix: re-export the trajectory")
     stored = traj.extra.get("robot")
     if isinstance(stored, dict):
-        check_robot_identity(spec, stored, "trajectory")
+        check_robot_identity(spec, stored, "trajectory", package_path)
 
 
 @dataclass
@@ -217,8 +219,8 @@ def demanded_torque(traj: Trajectory, method: str = "cubic") -> dict[str, Any]:
     capped at the peak here: deploy compares the demand with the robot's own limits).
     """
     cfg = problem_of(traj)
-    check_trajectory_robot(traj, cfg.robot)
-    peak = float(build_robot(cfg.robot).torque_limits().min())
+    check_trajectory_robot(traj, cfg.robot, cfg.package_path)
+    peak = float(build_robot(cfg.robot, cfg.package_path).torque_limits().min())
     if not cfg.objectives.torque_max_nm <= peak:
         cfg = cfg.model_copy(update={"objectives": cfg.objectives.model_copy(update={"torque_max_nm": peak})})
     ev = cached_evaluator(cfg)
@@ -250,7 +252,7 @@ def replay_trajectory(traj: Trajectory, cfg: ProblemConfig | None = None, method
     At the control rate the file's samples are used as they are (the replay is then the evaluation itself).
     """
     cfg = cfg or problem_of(traj)
-    check_trajectory_robot(traj, cfg.robot)
+    check_trajectory_robot(traj, cfg.robot, cfg.package_path)
     ev = Evaluator(cfg)
     if traj.joint_names != ev.robot.joint_names():
         raise UserError(f"replay: the trajectory's joints {traj.joint_names[:3]}... do not match the robot "

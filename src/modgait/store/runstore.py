@@ -157,11 +157,12 @@ class RunStore:
 
     def check_robot(self) -> None:
         """UserError unless the run's robot (its TOML and every catalogue) still has the content it was run with."""
-        spec = self.problem().robot
+        problem = self.problem()
+        spec = problem.robot
         meta = self.meta()
         where = f"RUN {self.run_dir}"
         if isinstance(meta.get("robot"), dict):
-            check_robot_identity(spec, meta["robot"], where)
+            check_robot_identity(spec, meta["robot"], where, problem.package_path)
         elif isinstance(meta.get("robot_sha256"), str) and not legacy_toml_hash_matches(spec, meta["robot_sha256"]):
             raise UserError(f"{where}: the robot TOML '{spec}' is not the one the run was made with (sha256 "
                             f"differs); fix: run the command from the folder the run was made in, or restore the file")

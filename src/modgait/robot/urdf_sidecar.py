@@ -1,0 +1,141 @@
+"""The sidecar of a URDF robot (`FILE.modgait.toml` beside `FILE.urdf`): what a URDF does not hold.
+
+Which links are feet (and their contact spheres), motor limits and PD gains, the standing posture and how joints
+outside the legs are held. Every key is optional; docs/robot.md ("From a URDF") is the reference.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated
+
+from pydantic import BaseModel, Field, ValidationError, field_validator
+
+from modgait.core.errors import UserError
+from modgait.core.validation import STRICT, format_validation_error, read_toml
+from modgait.robot.catalogue import MAX_EXTENT_M, MAX_MASS_KG, Angle
+from modgait.robot.config import toml_value
+from modgait.robot.multibody import MultiBody
+
+Coordinate = Annotated[float, Field(ge=-MAX_EXTENT_M, le=MAX_EXTENT_M)]
+SIDECAR_SUFFIX = ".modgait.toml"
+
+
+class MotorSettings(BaseModel):
+    """Motor values of a leg joint; None: from the URDF's <limit> (effort, velocity) or the documented default."""
+
+    model_config = STRICT
+
+    peak_torque_nm: float | None = Field(default=None, gt=0, le=10_000)
+    velocity_limit_rad_s: float | None = Field(default=None, gt=0, le=1_000)
+    kp_nm_per_rad: float | None = Field(default=None, gt=0, le=100_000)
+    kd_nms_per_rad: float | None = Field(default=None, ge=0, le=10_000)
+    armature_kgm2: float | None = Field(default=None, ge=0, le=10)
+    acceleration_limit_rad_s2: float | None = Field(default=None, gt=0, le=1e6)
+
+
+class JointSettings(MotorSettings):
+    """One joint's overrides (`[joints.NAME]`): motor values and its range (else the URDF's lower / upper)."""
+
+    range_deg: tuple[Angle, Angle] | None = None
+
+    @field_validator("range_deg")
+    @classmethod
+    def _ordered(cls, v: tuple[float, float] | None) -> tuple[float, float] | None:
+        if v is not None and not v[0] < v[1]:
+            raise ValueError(f"range_deg = [{v[0]:g}, {v[1]:g}] must be [low, high] with low < high")
+        return v
+
+
+class LegSettings(BaseModel):
+    """One leg (`[[legs]]`): its foot link and, optionally, its name, contact sphere and friction factor."""
+
+    model_config = STRICT
+
+    foot: str = Field(min_length=1, description="the foot link (URDF link name)")
+    name: str | None = Field(default=None, min_length=1, description="the leg's name (default: the foot link's)")
+    contact_radius_m: float | None = Field(default=None, gt=0, le=MAX_EXTENT_M)
+    contact_xyz_m: tuple[Coordinate, Coordinate, Coordinate] | None = None
+    friction: float = Field(default=1.0, gt=0, le=10)
+    foot_reach_m: float | None = Field(default=None, ge=0, le=MAX_EXTENT_M, description="this leg's reach "
+                                       "(default: stance.foot_reach_m)")
+
+
+class UrdfStance(BaseModel):
+    """Standing posture: base origin height above the ground, and each foot's horizontal distance from its leg's
+    first joint (None: found from the zero pose, docs/robot.md)."""
+
+    model_config = STRICT
+
+    height_m: float | None = Field(default=None, gt=0, le=MAX_EXTENT_M)
+    foot_reach_m: float | None = Field(default=None, ge=0, le=MAX_EXTENT_M)
+
+
+class Sidecar(BaseModel):
+    """The whole sidecar file; an absent file is Sidecar() (everything found from the URDF)."""
+
+    model_config = STRICT
+
+    name: str | None = Field(default=None, min_length=1, description="robot name (default: the URDF's)")
+    payload_kg: float = Field(default=0.0, ge=0, le=MAX_MASS_KG)
+    legs: tuple[LegSettings, ...] = Field(default=(), description="the legs in order (default: found)")
+    stance: UrdfStance = UrdfStance()
+    motors: MotorSettings = MotorSettings()
+    joints: dict[str, JointSettings] = Field(default_factory=dict)
+    hold_deg: dict[str, Angle] = Field(default_factory=dict, description="joints held rigid at these angles")
+
+    @field_validator("legs")
+    @classmethod
+    def _distinct_feet(cls, v: tuple[LegSettings, ...]) -> tuple[LegSettings, ...]:
+        feet = [leg.foot for leg in v]
+        dup = next((f for f in feet if feet.count(f) > 1), None)
+        if dup is not None:
+            raise ValueError(f"the foot link '{dup}' is given to {feet.count(dup)} legs; one leg per foot")
+        return v
+
+
+def sidecar_path(urdf: Path) -> Path:
+    """Where the sidecar of `urdf` is: FILE.modgait.toml beside FILE.urdf."""
+    return urdf.with_suffix(SIDECAR_SUFFIX)
+
+
+def load_sidecar(urdf: Path) -> Sidecar:
+    """The sidecar of `urdf` (Sidecar() when there is none); UserError naming the file and the field."""
+    path = sidecar_path(urdf)
+    if not path.is_file():
+        return Sidecar()
+    try:
+        return Sidecar.model_validate(read_toml(path))
+    except ValidationError as exc:
+        raise UserError(format_validation_error(exc, str(path))) from None
+
+
+MOTOR_KEYS = ("kp_nm_per_rad", "kd_nms_per_rad", "armature_kgm2", "acceleration_limit_rad_s2")
+
+
+def sidecar_toml(robot: MultiBody, foot_links: list[str], header: str = "") -> str:
+    """The sidecar of `robot` exported as URDF (`sim/urdf.to_urdf`, whose foot links are `foot_links`): the
+    stance, the legs (names, feet, friction, reach) and the motor values a URDF has no place for."""
+    lines = [f"# {line}" for line in header.splitlines()]
+    lines.append(f"name = {toml_value(robot.name)}")
+    reach = [math.hypot(leg.stand_foot_base[0] - leg.mount_pos[0], leg.stand_foot_base[1] - leg.mount_pos[1])
+             for leg in robot.legs]
+    same = max(reach) - min(reach) < 1e-12
+    lines += ["", "[stance]", f"height_m = {robot.stand_height_m!r}"]
+    if same:
+        lines.append(f"foot_reach_m = {reach[0]!r}")
+    values = {k: [getattr(j, a) for j in robot.joints] for k, a in zip(MOTOR_KEYS, (
+        "kp", "kd", "armature_kgm2", "acceleration_limit_rad_s2"), strict=True)}
+    common = {k: v[0] for k, v in values.items() if all(x == v[0] for x in v)}
+    lines += ["", "[motors]"] + [f"{k} = {float(v)!r}" for k, v in common.items()]
+    for i, j in enumerate(robot.joints):
+        own = [f"{k} = {float(v[i])!r}" for k, v in values.items() if k not in common]
+        if own:
+            lines += ["", f"[joints.{j.name}]", *own]
+    for leg, foot, r in zip(robot.legs, foot_links, reach, strict=True):
+        lines += ["", "[[legs]]", f"foot = {toml_value(foot)}", f"name = {toml_value(leg.name)}",
+                  f"friction = {float(leg.foot_friction)!r}"]
+        if not same:
+            lines.append(f"foot_reach_m = {r!r}")
+    return "\n".join(lines) + "\n"
