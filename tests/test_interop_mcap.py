@@ -93,7 +93,7 @@ def test_channels_schemas_and_counts(exported, evaluation) -> None:
     for k in ("speed", "stability", "load", "torque_violation"):
         assert float(obj[k]) == pytest.approx(getattr(ev_res.metrics, k), rel=1e-12, abs=1e-12), k
     assert json.loads(meta["gait"]["control_hz"]) == 240.0
-    assert attachments["robot.urdf"].decode() == to_urdf(evaluation[0].robot)
+    assert attachments["robot.urdf"].decode() == to_urdf(evaluation[0].robot, capsules="split")
 
 
 def test_timestamps_at_the_control_rate(exported, evaluation) -> None:

@@ -166,6 +166,9 @@ def load_robot_config(spec: str) -> tuple[RobotConfig, Path | None]:
 
         return parse_robot(tomllib.loads(text), f"preset {spec}"), None
     path = Path(spec)
+    if path.suffix.lower() == ".urdf":
+        raise UserError(f"{spec}: a URDF robot is not assembled from modules, so it has no robot TOML to vary "
+                        "here; plan's --candidates and design spaces take presets and robot TOMLs")
     if not path.suffix == ".toml" and not path.exists():
         raise UserError(f"--robot: unknown preset '{spec}'; use one of {', '.join(PRESETS)} or a .toml or .urdf file")
     return parse_robot(read_toml(path), str(path)), path

@@ -247,7 +247,7 @@ def write_mcap(path: Path, robot: MultiBody, trace: Trace, poses: BodyPoses, tar
             writer.write_metadata(name, {k: v if isinstance(v, str) else json.dumps(json_safe(v))
                                          for k, v in meta.items()})
         writer.attach(log_time=0, create_time=0, name="robot.urdf", media_type="application/xml",
-                      data=to_urdf(robot).encode("utf-8"))
+                      data=to_urdf(robot, capsules="split").encode("utf-8"))
     finally:
         writer.close()
     return {topic: n for topic in TOPICS}

@@ -112,7 +112,7 @@ def export_ros2bag(src: SolutionSource, out: Path, rate_hz: float, cycles: int |
         raise UserError(f"-o: '{out}' names a file; a rosbag2 is a folder: give a folder name, e.g. gait_bag")
     ev = cached_evaluator(src.cfg)
     traj = build_trajectory(ev, src.x, rate_hz, solution_metrics(ev, src), cycles, source=src.origin)
-    topics = write_ros2bag(traj, to_urdf(ev.robot), Path(out))
+    topics = write_ros2bag(traj, to_urdf(ev.robot, capsules="split"), Path(out))
     return {"path": str(out), "format": "ros2bag", "rate_hz": traj.rate_hz, "samples": traj.n_samples,
             "cycles": traj.cycles, "period_s": traj.period_s, "duty_factor": traj.duty_factor,
             "objectives": traj.objectives, "constraint": traj.constraint,
