@@ -296,7 +296,7 @@ def _lowest_z(link: Any, pose: _Pose, urdf: Path, package_path: Sequence[str], w
     return low
 
 
-_MESH_CACHE: dict[tuple[str, float, tuple[float, float, float]], MeshShape] = {}
+_MESH_CACHE: dict[tuple[str, int, int, Vec3], MeshShape] = {}  # (path, mtime, size, scale): a process loads once
 
 
 def _mesh(link: str, k: int, mesh: Any, urdf: Path, package_path: Sequence[str], where: str) -> MeshShape:
@@ -304,7 +304,8 @@ def _mesh(link: str, k: int, mesh: Any, urdf: Path, package_path: Sequence[str],
     path = resolve_mesh(mesh.filename, urdf, package_path, f"{where}: link '{link}' <collision> {k}")
     scale = mesh.scale if mesh.scale is not None else 1.0
     s3 = np.broadcast_to(np.asarray(scale, dtype=float), (3,))
-    key = (str(path), path.stat().st_mtime, _vec(s3))
+    st = path.stat()
+    key = (str(path), st.st_mtime_ns, st.st_size, _vec(s3))
     if key in _MESH_CACHE:
         return _MESH_CACHE[key]
     import trimesh  # deferred: trimesh is slow to import; only URDF robots with meshes need it
