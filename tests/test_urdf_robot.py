@@ -300,6 +300,7 @@ def test_export_model_urdf_reads_back_as_the_same_robot(tmp_path: Path, preset: 
         assert y.axis == pytest.approx(x.axis, abs=1e-9) and y.range_rad == pytest.approx(x.range_rad, abs=1e-12)
         assert (y.role, y.kp, y.kd, y.torque_limit_nm, y.velocity_limit_rad_s, y.armature_kgm2) == \
             (x.role, x.kp, x.kd, x.torque_limit_nm, x.velocity_limit_rad_s, x.armature_kgm2)
+        assert y.connector == x.connector and y.connector_axis == pytest.approx(x.connector_axis, abs=1e-12)
     for x, y in zip(a.legs, b.legs, strict=True):
         assert y.analytic == x.analytic and y.segments_m == pytest.approx(x.segments_m, abs=1e-12)
         assert y.stand_foot_base == pytest.approx(x.stand_foot_base, abs=1e-9)
@@ -362,6 +363,27 @@ def test_mimic_and_continuous_joints_need_the_sidecar(tmp_path: Path) -> None:
 def test_a_bad_sidecar_key_is_one_line(tmp_path: Path) -> None:
     _refused(tmp_path, _urdf(), "lizard.modgait.toml", "stance.height", sidecar="[stance]\nheight = 0.3\n")
     _refused(tmp_path, _urdf(), "hold_deg.tail", "no joint 'tail'", sidecar="[hold_deg]\ntail = 1.0\n")
+
+
+def test_connector_specs_come_from_the_sidecar(tmp_path: Path) -> None:
+    """No [connector]: no detachable lock (NO_LOCK); [connector] for every leg joint, [joints.NAME] connector
+    fields over it; the plug direction points from the joint to the next one (the knee's: to the foot)."""
+    from modgait.robot.urdf_sidecar import NO_LOCK
+
+    path = _write(tmp_path, sidecar=None)
+    assert all(j.connector == NO_LOCK for j in build_robot(str(path)).joints)
+    (tmp_path / "lizard.modgait.toml").write_text(
+        "[connector]\npull_out_n = 150.0\nshear_n = 300.0\nbending_nm = 12.0\ntorsion_nm = 12.0\n\n"
+        "[joints.fl_knee]\nconnector = { bending_nm = 8.0, dwell_s = 0.03 }\n")
+    rb = build_robot(str(path))
+    knee, hip = rb.joints[2], rb.joints[1]
+    assert (hip.connector.pull_out_n, hip.connector.bending_nm, hip.connector.dwell_s) == (150.0, 12.0, 0.02)
+    assert (knee.connector.pull_out_n, knee.connector.bending_nm, knee.connector.dwell_s) == (150.0, 8.0, 0.03)
+    assert knee.connector_axis == (0.0, 0.0, -1.0) and hip.connector_axis == (0.0, 0.0, -1.0)
+    assert rb.joints[0].connector_axis == pytest.approx((0.0, 1.0, 0.0))  # hip roll -> the thigh joint, beside
+    (tmp_path / "lizard.modgait.toml").write_text("[connector]\npull_out_n = -1.0\n")
+    with pytest.raises(UserError, match="lizard.modgait.toml: connector"):
+        build_robot(str(path))
 
 
 def test_package_paths(tmp_path: Path) -> None:

@@ -196,13 +196,13 @@ def robot_toml(cfg: RobotConfig, header: str = "") -> str:
             lines.append(f"{key} = {toml_value(value)}")
     lines += ["", "[stance]", f"foot_reach_m = {cfg.stance.foot_reach_m!r}", f"height_m = {cfg.stance.height_m!r}"]
     for module, over in cfg.connectors.items():
-        lines += ["", f"[connectors.{json.dumps(module)}]"] + [f"{k} = {_toml_value(v)}" for k, v in
+        lines += ["", f"[connectors.{json.dumps(module)}]"] + [f"{k} = {toml_value(v)}" for k, v in
                                                               over.model_dump(exclude_unset=True).items()]
     for leg in cfg.legs:
         lines += ["", "[[legs]]"] + [f"{k} = {toml_value(getattr(leg, k))}"
                                      for k in ("name", "mount_xyz_m", "mount_yaw_deg", "chain")]
         if leg.connector is not None:
             given = leg.connector.model_dump(exclude_unset=True)
-            fields = ", ".join(f"{k} = {_toml_value(v)}" for k, v in given.items())
+            fields = ", ".join(f"{k} = {toml_value(v)}" for k, v in given.items())
             lines.append(f"connector = {{ {fields} }}")
     return "\n".join(lines) + "\n"

@@ -11,6 +11,7 @@ mistake is one line naming the element (docs/robot.md, "From a URDF").
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import xml.etree.ElementTree as ET
@@ -24,6 +25,7 @@ from numpy.typing import NDArray
 
 from modgait.core.errors import UserError
 from modgait.core.validation import read_text
+from modgait.robot.connector import ConnectorSpec
 from modgait.robot.multibody import (
     Body,
     Geom,
@@ -35,7 +37,15 @@ from modgait.robot.multibody import (
     Vec3,
     combine_mass,
 )
-from modgait.robot.urdf_sidecar import JointSettings, LegSettings, MotorSettings, Sidecar, load_sidecar, sidecar_path
+from modgait.robot.urdf_sidecar import (
+    NO_LOCK,
+    JointSettings,
+    LegSettings,
+    MotorSettings,
+    Sidecar,
+    load_sidecar,
+    sidecar_path,
+)
 
 F64 = NDArray[np.float64]
 MAX_LEG_JOINTS = 6  # the numerical IK's seeds cover up to 6 joints (gait/chain_ik.halton)
@@ -566,7 +576,8 @@ def load_urdf_robot(urdf: Path, package_path: Sequence[str] = ()) -> MultiBody:
             axis = _snap(fr.T @ pose.r @ (axis / np.linalg.norm(axis)), 1e-9)
             axis = axis / np.linalg.norm(axis)
             rng, effort, velocity, kp, kd, arm, acc = _motor(j, side, where)
-            joint = Joint(j.name, plan.leg, "yaw", _vec(axis), rng, kp, kd, effort, velocity, arm, acc)
+            joint = Joint(j.name, plan.leg, "yaw", _vec(axis), rng, kp, kd, effort, velocity, arm, acc,
+                          _connector(j.name, side), (1.0, 0.0, 0.0))  # role and plug direction: with the leg
         if bi == 0:
             pos, yaw = (0.0, 0.0, 0.0), 0.0
         else:
@@ -593,7 +604,7 @@ def load_urdf_robot(urdf: Path, package_path: Sequence[str] = ()) -> MultiBody:
         axes = []
         jids = []
         pitches = 0
-        for j in chain:
+        for k, j in enumerate(chain):
             bi = body_of[j.child]
             joint = bodies[bi].joint
             assert joint is not None
@@ -601,7 +612,12 @@ def load_urdf_robot(urdf: Path, package_path: Sequence[str] = ()) -> MultiBody:
             a = a / np.linalg.norm(a)
             role = _role(a, pitches)
             pitches += role in ("hip", "knee")
-            bodies[bi] = _with_role(bodies[bi], role)
+            # the lock's plug direction: from the joint towards the next joint (the last: the foot), joint frame
+            plug = _snap(frames[bi].T @ ([*pts[1:], centre][k] - pts[k]), 1e-12)
+            plug = plug / max(float(np.linalg.norm(plug)), 1e-12) if np.linalg.norm(plug) > 1e-9 else np.array(
+                [1.0, 0.0, 0.0])
+            jnt = dataclasses.replace(joint, role=role, connector_axis=_vec(plug))
+            bodies[bi] = dataclasses.replace(bodies[bi], joint=jnt)
             axes.append(_vec(a))
             joints.append(bodies[bi].joint)  # type: ignore[arg-type]
             joint_body.append(bi)
@@ -640,12 +656,11 @@ def leg_direction(first_joint: F64, to_foot: F64) -> float:
     return math.atan2(to_foot[1], to_foot[0]) if out >= 1e-3 else 0.0
 
 
-def _with_role(b: Body, role: JointRole) -> Body:
-    assert b.joint is not None
-    j = b.joint
-    return Body(b.name, b.parent, b.pos, b.yaw_rad, b.mass_kg, b.com, b.inertia, b.geoms,
-                Joint(j.name, j.leg, role, j.axis, j.range_rad, j.kp, j.kd, j.torque_limit_nm,
-                      j.velocity_limit_rad_s, j.armature_kgm2, j.acceleration_limit_rad_s2))
+def _connector(name: str, side: Sidecar) -> ConnectorSpec:
+    """A leg joint's lock: the sidecar's [connector] (else NO_LOCK), then its [joints.NAME] connector fields."""
+    spec = side.connector or NO_LOCK
+    over = side.joints.get(name, JointSettings()).connector
+    return spec if over is None else over.apply(spec)
 
 
 def _unique_geoms(geoms: list[Geom], used: set[str]) -> list[Geom]:

@@ -6,6 +6,7 @@ outside the legs are held. Every key is optional; docs/robot.md ("From a URDF") 
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 from typing import Annotated
@@ -16,10 +17,14 @@ from modgait.core.errors import UserError
 from modgait.core.validation import STRICT, format_validation_error, read_toml
 from modgait.robot.catalogue import MAX_EXTENT_M, MAX_MASS_KG, Angle
 from modgait.robot.config import toml_value
+from modgait.robot.connector import CONNECTOR_FIELDS, ConnectorOverride, ConnectorSpec
 from modgait.robot.multibody import MultiBody
 
 Coordinate = Annotated[float, Field(ge=-MAX_EXTENT_M, le=MAX_EXTENT_M)]
 SIDECAR_SUFFIX = ".modgait.toml"
+# The lock of a URDF joint the sidecar gives none for: no detachable connector (capacities at the input limits of
+# robot/connector.py, so it never opens and its utilisation stays ~0).
+NO_LOCK = ConnectorSpec(pull_out_n=1.0e6, shear_n=1.0e6, bending_nm=1.0e5, torsion_nm=1.0e5)
 
 
 class MotorSettings(BaseModel):
@@ -39,6 +44,8 @@ class JointSettings(MotorSettings):
     """One joint's overrides (`[joints.NAME]`): motor values and its range (else the URDF's lower / upper)."""
 
     range_deg: tuple[Angle, Angle] | None = None
+    connector: ConnectorOverride | None = Field(default=None, description="these lock fields over the robot's "
+                                                "[connector] (docs/connectors.md)")
 
     @field_validator("range_deg")
     @classmethod
@@ -82,6 +89,8 @@ class Sidecar(BaseModel):
     legs: tuple[LegSettings, ...] = Field(default=(), description="the legs in order (default: found)")
     stance: UrdfStance = UrdfStance()
     motors: MotorSettings = MotorSettings()
+    connector: ConnectorSpec | None = Field(default=None, description="the lock of every leg joint (default: none, "
+                                            "NO_LOCK)")
     joints: dict[str, JointSettings] = Field(default_factory=dict)
     hold_deg: dict[str, Angle] = Field(default_factory=dict, description="joints held rigid at these angles")
 
@@ -129,10 +138,16 @@ def sidecar_toml(robot: MultiBody, foot_links: list[str], header: str = "") -> s
         "kp", "kd", "armature_kgm2", "acceleration_limit_rad_s2"), strict=True)}
     common = {k: v[0] for k, v in values.items() if all(x == v[0] for x in v)}
     lines += ["", "[motors]"] + [f"{k} = {float(v)!r}" for k, v in common.items()]
+    lock = robot.joints[0].connector
+    lines += ["", "[connector]"] + [f"{k} = {toml_value(v)}" for k, v in lock.model_dump().items() if v is not None]
     for i, j in enumerate(robot.joints):
         own = [f"{k} = {float(v[i])!r}" for k, v in values.items() if k not in common]
+        diff = {k: getattr(j.connector, k) for k in CONNECTOR_FIELDS if getattr(j.connector, k) != getattr(lock, k)}
+        if diff:
+            fields = ", ".join(f"{k} = {toml_value(v)}" for k, v in diff.items() if v is not None)
+            own.append(f"connector = {{ {fields} }}")
         if own:
-            lines += ["", f"[joints.{j.name}]", *own]
+            lines += ["", f"[joints.{json.dumps(j.name)}]", *own]
     for leg, foot, r in zip(robot.legs, foot_links, reach, strict=True):
         lines += ["", "[[legs]]", f"foot = {toml_value(foot)}", f"name = {toml_value(leg.name)}",
                   f"friction = {float(leg.foot_friction)!r}"]
