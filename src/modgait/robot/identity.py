@@ -26,7 +26,7 @@ PACKAGE_PREFIX = "modgait:"  # files shipped with modgait are named "modgait:rob
 def resolve_robot_spec(spec: str) -> str:
     """A robot TOML or URDF path made absolute (so that it names the same file from any folder); anything else as
     it is."""
-    if spec in PRESETS or not (spec.endswith((".toml", ".urdf")) or Path(spec).is_file()):
+    if spec in PRESETS or not (spec.lower().endswith((".toml", ".urdf")) or Path(spec).is_file()):
         return spec
     return str(Path(spec).expanduser().resolve())
 
