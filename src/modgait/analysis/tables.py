@@ -45,6 +45,10 @@ def print_evaluation(out: Mapping[str, object], console: Console | None = None) 
     if isinstance(world, Mapping):
         console.print("world: " + ", ".join(f"{k}={_fmt(v)}" for k, v in world.items()
                                             if isinstance(v, int | float) and not isinstance(v, bool)))
+    detached = out.get("detached_connectors")
+    if isinstance(detached, list):
+        console.print("locks opened: " + (", ".join(f"{d['name']} at {d['time_s']:.3f} s" for d in detached)
+                                          or "none"))
 
 
 def _fmt(v: object, digits: int = 4) -> str:

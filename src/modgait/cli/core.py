@@ -10,7 +10,15 @@ import typer
 
 from modgait.analysis.tables import print_evaluation
 from modgait.cli.app import app
-from modgait.cli.options import NO_PROBLEM, EngineOpt, JsonOpt, ProblemOptions, problem_from_options, problem_options
+from modgait.cli.options import (
+    NO_PROBLEM,
+    DetachOpt,
+    EngineOpt,
+    JsonOpt,
+    ProblemOptions,
+    problem_from_options,
+    problem_options,
+)
 from modgait.core.errors import UserError
 from modgait.problem.evaluator import evaluate_single
 from modgait.solution.model_export import export_model_file
@@ -25,13 +33,15 @@ def evaluate(
     stand: Annotated[bool, typer.Option("--stand", help="standing trial (no stepping)")] = False,
     world_seed: Annotated[int | None, typer.Option("--world-seed", help="simulate in this sampled world of the "
                                                    "[robustness] distribution (e.g. one from `robustness`)")] = None,
+    simulate_detachment: DetachOpt = False,
     json_out: JsonOpt = False,
 ) -> None:
     """Simulate one gait (or a standing trial) and print its objectives and metrics."""
     if stand and (params or set_):
         given = ", ".join(f for f, v in (("--params", params), ("--set", set_)) if v)
         raise UserError(f"{given}: a standing trial (--stand) has no gait parameters; drop {given} or --stand")
-    out = evaluate_single(problem_from_options(problem), set_, params, stand, world_seed=world_seed)
+    out = evaluate_single(problem_from_options(problem), set_, params, stand, world_seed=world_seed,
+                          simulate_detachment=simulate_detachment)
     if json_out:
         print(json.dumps(out))
     else:

@@ -9,7 +9,15 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from modgait.cli.app import app
-from modgait.cli.options import MEDIA_FLAGS, NO_PROBLEM, JsonOpt, ProblemOptions, problem_from_options, problem_options
+from modgait.cli.options import (
+    MEDIA_FLAGS,
+    NO_PROBLEM,
+    DetachOpt,
+    JsonOpt,
+    ProblemOptions,
+    problem_from_options,
+    problem_options,
+)
 from modgait.core.errors import UserError
 from modgait.core.outputs import check_output_file, check_output_folder
 from modgait.core.trajectory_file import meta_path_for
@@ -55,6 +63,7 @@ def render(
     distance: Annotated[float | None, typer.Option("--distance", help="camera distance (m)")] = None,
     world_seed: Annotated[int | None, typer.Option("--world-seed", help="render it in this sampled world of the "
                                                    "[robustness] distribution (as evaluate --world-seed)")] = None,
+    simulate_detachment: DetachOpt = False,
     json_out: JsonOpt = False,
 ) -> None:
     """Render a video of a gait on its terrain (headless MuJoCo, tracking camera, overlay)."""
@@ -62,7 +71,8 @@ def render(
 
     check_output_file(out, "-o")
     src = _source(run, solution, params, set_, problem)
-    res = render_solution(src, out, seconds, fps, size, overlay, azimuth, elevation, distance, world_seed)
+    res = render_solution(src, out, seconds, fps, size, overlay, azimuth, elevation, distance, world_seed,
+                          simulate_detachment)
     if json_out:
         print(json.dumps(res))
         return
@@ -72,6 +82,9 @@ def render(
           + _objectives_line(res["metrics"]))
     if "stored" in res:
         print(f"  stored in the run, same window:{' ' * 11}" + _objectives_line(res["stored"]))
+    if "detached_connectors" in res:
+        print("  locks opened: " + (", ".join(f"{d['name']} at {d['time_s']:.3f} s" for d in res["detached_connectors"])
+                                    or "none"))
 
 
 @app.command("export-mcap")
@@ -181,6 +194,9 @@ def _print_replay(r: dict[str, Any]) -> None:
     note = "" if r["complete"] else " (the file is shorter than the evaluated window)"
     print(f"  replay at {r['control_hz']:g} Hz of a {r['rate_hz']:g} Hz file: {verdict} "
           f"{100 * r['rtol']:g} % of max(|recorded|, {r['floor']:g}){note}")
+    if "detached_connectors" in r:
+        print("  locks opened: " + (", ".join(f"{d['name']} at {d['time_s']:.3f} s" for d in r["detached_connectors"])
+                                    or "none"))
 
 
 @app.command("replay-trajectory")
@@ -188,12 +204,13 @@ def replay_trajectory(
     path: Annotated[Path, typer.Argument(help="trajectory file (.json or .csv with its .meta.json)")],
     interp: Annotated[str, typer.Option("--interp", help="resampling to the control rate: cubic | linear")]
     = "cubic",
+    simulate_detachment: DetachOpt = False,
     json_out: JsonOpt = False,
 ) -> None:
     """Replay an exported trajectory in simulation and compare its objectives with the recorded ones."""
     from modgait.solution.trajectory import replay_trajectory_file  # deferred: pandas (the run store)
 
-    res = replay_trajectory_file(path, interp).to_dict()
+    res = replay_trajectory_file(path, interp, simulate_detachment).to_dict()
     if json_out:
         print(json.dumps(res))
     else:

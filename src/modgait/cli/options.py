@@ -37,6 +37,9 @@ MinCyclesOpt = Annotated[float | None, typer.Option("--min-cycles", help="gait c
 AllowFallsOpt = Annotated[bool | None, typer.Option("--allow-falls", help="a gait that falls stays feasible (the "
                                                    "paper's setup; default: falling is a constraint)")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="print one JSON object")]
+DetachOpt = Annotated[bool, typer.Option("--simulate-detachment", help="locks open in the simulation when their "
+                                         "filtered utilisation exceeds 1: the module after them drops off "
+                                         "(MuJoCo; docs/connectors.md)")]
 
 # The problem flags, in ProblemOptions' field order: the parameter name and its typer option.
 PROBLEM_FLAGS: dict[str, Any] = {

@@ -230,10 +230,11 @@ def fall(tr: Trace, geo: Geometry, s: ObjectiveSettings, start: int) -> Fall:
 
 
 def on_upper_level(tr: Trace, geo: Geometry) -> bool:
-    """At the end, the whole robot is on the step's upper level: every foot and the base's rear edge past the edge."""
+    """At the end, the whole robot is on the step's upper level: every foot and the base's rear edge past the edge
+    (the feet of legs lost to an opened lock are not the robot's)."""
     if geo.step_edge_x_m is None:
         return False
-    end_feet = tr.foot_pos[-1]
+    end_feet = tr.foot_pos[-1][~tr.leg_lost(geo.foot_joint)[-1]]
     base_rear = tr.base_pos[-1, 0] - geo.base_half_length_m
     on_top = (end_feet[:, 0] > geo.step_edge_x_m + geo.foot_radius_m) & (
         end_feet[:, 2] > geo.step_height_m + 0.5 * geo.foot_radius_m)

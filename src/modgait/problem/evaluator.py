@@ -73,6 +73,7 @@ class Evaluation:
     metrics: Metrics
     trace: Trace | None = None
     plan: JointPlan | None = None
+    detached: list[dict[str, object]] | None = None  # simulated detachment only: the locks that opened, in order
 
 
 class Evaluator:
@@ -220,15 +221,20 @@ class Evaluator:
 
     def run_targets(self, q: NDArray[np.float64], walk_start: int, period_s: float | None, clamped: int = 0,
                     keep_trace: bool = False, startup_start: int | None = None, ik_error_m: float = 0.0,
-                    world_seed: int | None = None) -> Evaluation:
+                    world_seed: int | None = None, simulate_detachment: bool = False) -> Evaluation:
         """Simulate joint targets q (n_steps, n_joints) and score them (a plan, a standing pose, a replayed file).
 
         walk_start: first step of the scored window; period_s: the gait's T (None: no gait); clamped, ik_error_m:
         targets the planner clamped and its p99 foot error; startup_start: the first step of the start-up (None:
-        none); world_seed: a sampled world to simulate in (the targets are what the servos are sent). The
-        Evaluation has no decision vector (x is NaN) and no plan.
+        none); world_seed: a sampled world to simulate in (the targets are what the servos are sent);
+        simulate_detachment: locks open in the simulation when their filtered utilisation exceeds 1 (MuJoCo,
+        sim/detach.py; `Evaluation.detached` lists them). The Evaluation has no decision vector (x is NaN) and no
+        plan.
         """
         world = self.world(world_seed)
+        if simulate_detachment:
+            return self._run_detaching(q, walk_start, period_s, clamped, keep_trace, startup_start, ik_error_m,
+                                       world)
 
         def consume(_: int, tr: Trace) -> Evaluation:
             kept = copy_trace(tr) if keep_trace else None
@@ -244,13 +250,34 @@ class Evaluator:
                                            worlds=[world])[0]
         return result
 
-    def stand(self, seconds: float = 5.0, world_seed: int | None = None) -> Evaluation:
+    def _run_detaching(self, q: NDArray[np.float64], walk_start: int, period_s: float | None, clamped: int,
+                       keep_trace: bool, startup_start: int | None, ik_error_m: float,
+                       world: World | None) -> Evaluation:
+        """run_targets with locks that open (MuJoCo only: the engine switches models as they open)."""
+        from modgait.sim.detach import simulate_detaching  # deferred: mujoco (only this path needs it here)
+        from modgait.sim.mujoco_backend import MujocoBackend  # deferred: mujoco
+
+        if not issubclass(get_backend(self.cfg.engine), MujocoBackend):
+            raise UserError(f"--simulate-detachment: the locks open in MuJoCo only, not in '{self.cfg.engine}'; "
+                            "use --engine mujoco")
+        backend = self.backend.for_world(world)
+        assert isinstance(backend, MujocoBackend)
+        start = walk_start if startup_start is None else int(startup_start)
+        run = simulate_detaching(backend, q if world is None else world_commands(q, self.cfg.sim.dt, world),
+                                 walk_start, start)
+        m = self.score(run.trace, period_s, clamped, startup_start, ik_error_m, world=world)
+        return Evaluation(np.full(self.n_var, np.nan), m, run.trace if keep_trace else None, None,
+                          [d.to_dict() for d in run.detachments])
+
+    def stand(self, seconds: float = 5.0, world_seed: int | None = None,
+              simulate_detachment: bool = False) -> Evaluation:
         """A standing trial: the standing pose held for `seconds` after the settling period (in a sampled world)."""
         s = self.cfg.sim
         n_settle = int(round(s.settle_s / s.dt))
         n = n_settle + int(round(seconds / s.dt))
         q = np.broadcast_to(self.q_stand, (n, self.robot.n_joints)).copy()
-        return self.run_targets(q, n_settle, None, keep_trace=True, world_seed=world_seed)
+        return self.run_targets(q, n_settle, None, keep_trace=True, world_seed=world_seed,
+                                simulate_detachment=simulate_detachment)
 
 
 @lru_cache(maxsize=4)
@@ -265,23 +292,25 @@ EVAL_JSON_KEYS = ("speed", "stability", "load", "peak_load", "max_torque_nm", "m
 
 
 def evaluate_single(cfg: ProblemConfig, set_expr: str | None = None, params_path: str | None = None,
-                    stand: bool = False, stand_s: float = 5.0, world_seed: int | None = None) -> dict[str, object]:
+                    stand: bool = False, stand_s: float = 5.0, world_seed: int | None = None,
+                    simulate_detachment: bool = False) -> dict[str, object]:
     """Evaluate one gait (mid-range default, overridden by a params file and --set) or a standing trial.
 
-    world_seed: simulate it in that world of the problem's [robustness] distribution (the output says which).
+    world_seed: simulate it in that world of the problem's [robustness] distribution (the output says which);
+    simulate_detachment: locks open in the simulation (`detached_connectors` lists them).
     """
     ev = Evaluator(cfg)
     x: NDArray[np.float64] | None = None
     plan: JointPlan | None = None
     if stand:
-        result = ev.stand(stand_s, world_seed)
+        result = ev.stand(stand_s, world_seed, simulate_detachment)
     else:
         x = parse_params(ev.robot.n_legs, ev.default_x(), set_expr, Path(params_path) if params_path else None)
         check_in_bounds(x, cfg.gait.bounds, ev.pattern)
         plan = ev.plan(x)
         result = ev.run_targets(plan.q_target, plan.schedule.walk_start, plan.timing.period_s, plan.clamped,
                                 startup_start=plan.schedule.n_settle, ik_error_m=plan.ik_error_m,
-                                world_seed=world_seed)
+                                world_seed=world_seed, simulate_detachment=simulate_detachment)
     d = result.metrics.to_dict()
     out: dict[str, object] = {k: d[k] for k in EVAL_JSON_KEYS}
     out.update({k: v for k, v in d.items() if k not in out})
@@ -293,4 +322,6 @@ def evaluate_single(cfg: ProblemConfig, set_expr: str | None = None, params_path
     world = ev.world(world_seed)
     if world is not None:
         out["world"] = world.describe()
+    if simulate_detachment:
+        out["detached_connectors"] = result.detached or []
     return out

@@ -9,7 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from modgait.robot.multibody import Geom, MultiBody
+from modgait.robot.connector import ConnectorSpec
+from modgait.robot.multibody import Geom, Joint, MultiBody
 from modgait.sim.world import Heightfield
 from modgait.terrain.terrain import TerrainConfig, step_edge_x
 
@@ -73,6 +74,71 @@ def contact_model(name: str) -> ContactModel:
     return CONTACT_MODELS[name]
 
 
+# A compliant lock's motor-side bodies (docs/connectors.md, "Compliance in the engine"): a point mass at the joint,
+# small next to any module (the lightest catalogue module weighs 30 g), so the chain's mass is unchanged to 0.01 %.
+LOCK_BODY_KG = 1.0e-4
+LOCK_BODY_KGM2 = 1.0e-8
+COMPLIANT_INTEGRATOR = "discrete"
+PLAY_STOP_NM_PER_RAD = 1.0e6
+LOCK_DAMPING_S = 0.002  # stiffness-proportional (Rayleigh) damping of a compliant lock: c = LOCK_DAMPING_S * k
+
+
+def compliant(spec: ConnectorSpec) -> bool:
+    """Whether a lock is simulated as a compliant coupling (stiffness or play given) rather than rigidly."""
+    return (spec.stiffness_bending_nm_per_rad is not None or spec.stiffness_axial_n_per_m is not None
+            or bool(spec.backlash_rad))
+
+
+def lock_axes(joint: Joint) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The lock's frame in the joint frame: axial a, and the two bending axes u, v (u the joint axis where it is
+    across the plug, so that the lock's bending about it is in series with the motor)."""
+    a = np.asarray(joint.connector_axis, dtype=float)
+    a = a / np.linalg.norm(a)
+    for c in (np.asarray(joint.axis, dtype=float), np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0])):
+        u = c - float(c @ a) * a
+        if np.linalg.norm(u) > 1e-6:
+            u = u / np.linalg.norm(u)
+            return a, u, np.cross(a, u)
+    raise ValueError(f"{joint.name}: no bending axis")  # unreachable: z and y cannot both be parallel to a
+
+
+def _compliant_lock(root: ET.Element, parent_el: ET.Element, name: str, pos: str, quat: str, j: Joint,
+                    ) -> ET.Element:
+    """The motor joint and a compliant lock in series: parent -> motor hinge -> lock joints -> the module.
+
+    Returns the element of the module's own body (named `name`, at the joint): it gets the module's mass, geoms,
+    sites and children. Bending: two hinges across the plug; with a stiffness, a spring of that stiffness
+    (N m/rad) beyond the play (a fixed tendon with a dead band of +-backlash_rad, none without play); without
+    one, the play ends at a joint limit. Axial: a slide with a spring (N/m). Damping LOCK_DAMPING_S * k.
+    """
+    spec = j.connector
+    a, u, v = lock_axes(j)
+    drive = ET.SubElement(parent_el, "body", name=f"{name}_drive", pos=pos, quat=quat)
+    ET.SubElement(drive, "joint", name=j.name, type="hinge", axis=_f(j.axis), range=_f(j.range_rad),
+                  armature=_f(j.armature_kgm2), damping="0", limited="true")
+    i = _f(LOCK_BODY_KGM2)
+    ET.SubElement(drive, "inertial", pos="0 0 0", mass=_f(LOCK_BODY_KG), diaginertia=f"{i} {i} {i}")
+    module = ET.SubElement(drive, "body", name=name, pos="0 0 0")
+    k, play = spec.stiffness_bending_nm_per_rad, spec.backlash_rad or 0.0
+    if k is not None or play:
+        stiffness = k if k is not None else PLAY_STOP_NM_PER_RAD
+        damping = LOCK_DAMPING_S * k if k is not None else 0.0
+        tendon = root.find("tendon")
+        if tendon is None:
+            tendon = ET.SubElement(root, "tendon")
+        for axis, tag in ((u, "u"), (v, "v")):
+            jn = f"{j.name}_bend_{tag}"
+            ET.SubElement(module, "joint", name=jn, type="hinge", axis=_f(axis), damping="0", limited="false")
+            fixed = ET.SubElement(tendon, "fixed", name=f"{jn}_spring", stiffness=_f(stiffness),
+                                  damping=_f(damping), springlength=_f((-play, play)))
+            ET.SubElement(fixed, "joint", joint=jn, coef="1")
+    ka = spec.stiffness_axial_n_per_m
+    if ka is not None:
+        ET.SubElement(module, "joint", name=f"{j.name}_axial", type="slide", axis=_f(a), stiffness=_f(ka),
+                      damping=_f(LOCK_DAMPING_S * ka), limited="false")
+    return module
+
+
 def foot_friction(robot: MultiBody, terrain: TerrainConfig) -> float:
     """Effective foot-ground friction: terrain coefficient times the feet's (mean) module coefficient."""
     return terrain.friction * float(np.mean([leg.foot_friction for leg in robot.legs]))
@@ -91,7 +157,9 @@ def to_mjcf(robot: MultiBody, terrain: TerrainConfig, dt: float, substeps: int =
     cm = contact_model(contact)
     root = ET.Element("mujoco", model=robot.name)
     ET.SubElement(root, "compiler", angle="radian", inertiafromgeom="false", autolimits="true")
-    opt = {"timestep": _f(dt / substeps), "integrator": cm.integrator, "gravity": _f(terrain.gravity()),
+    # a compliant lock's springs need MuJoCo's discrete integrator (stiffness implicit): docs/connectors.md
+    integrator = COMPLIANT_INTEGRATOR if any(compliant(j.connector) for j in robot.joints) else cm.integrator
+    opt = {"timestep": _f(dt / substeps), "integrator": integrator, "gravity": _f(terrain.gravity()),
            "cone": cm.cone, "impratio": f"{cm.impratio:g}"}
     if cm.tolerance != ContactModel.tolerance:
         opt["tolerance"] = f"{cm.tolerance:g}"
@@ -140,10 +208,13 @@ def to_mjcf(robot: MultiBody, terrain: TerrainConfig, dt: float, substeps: int =
         b = robot.bodies[bi]
         pos = (0.0, 0.0, robot.stand_height_m) if bi == 0 else b.pos
         quat = (math.cos(b.yaw_rad / 2), 0.0, 0.0, math.sin(b.yaw_rad / 2))
-        el = ET.SubElement(parent_el, "body", name=b.name, pos=_f(pos), quat=_f(quat))
+        if bi != 0 and b.joint is not None and compliant(b.joint.connector):
+            el = _compliant_lock(root, parent_el, b.name, _f(pos), _f(quat), b.joint)
+        else:
+            el = ET.SubElement(parent_el, "body", name=b.name, pos=_f(pos), quat=_f(quat))
         if bi == 0:
             ET.SubElement(el, "freejoint", name="root")
-        elif b.joint is not None:
+        elif b.joint is not None and not compliant(b.joint.connector):
             j = b.joint
             ET.SubElement(el, "joint", name=j.name, type="hinge", axis=_f(j.axis), range=_f(j.range_rad),
                           armature=_f(j.armature_kgm2), damping="0", limited="true")

@@ -27,6 +27,7 @@ from tqdm import tqdm
 
 from modgait.core.atomic import atomic_path
 from modgait.core.errors import UserError
+from modgait.sim.detach import simulate_detaching
 from modgait.sim.mujoco_backend import MujocoBackend
 from modgait.sim.trace import Trace
 
@@ -231,16 +232,27 @@ def make_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Rend
             "libosmesa6 (scripts/system-deps.sh) and set MUJOCO_GL=egl or MUJOCO_GL=osmesa") from None
 
 
-def render_frames(backend: MujocoBackend, trace: Trace, states: NDArray[np.float64], n_frames: int,
+StateAfter = Callable[[int], tuple[int, NDArray[np.float64]]]  # physics step -> (model index, state after it)
+
+
+def render_frames(backend: MujocoBackend, trace: Trace, states: NDArray[np.float64] | None, n_frames: int,
                   settings: VideoSettings, weight_n: float,
-                  sink: Callable[[NDArray[np.uint8]], None]) -> int:
-    """Render `n_frames` frames at settings.fps from recorded states, hand each RGB (H, W, 3) array to `sink`."""
-    m = copy.copy(backend.model)  # visual settings only: the physics model stays untouched
-    m.vis.quality.shadowsize = min(int(m.vis.quality.shadowsize), SHADOW_SIZE)  # software GL: smaller map
-    # directional-light shadows cover +-shadowclip * extent around the light: keep the box near the robot
-    # (the light follows the tracked point below) so the shadow map's texels are not spread over the 60 m plane
-    m.vis.map.shadowclip = max(1.5, 3.0 * robot_reach_m(backend)) / max(float(m.stat.extent), 1e-6)
-    light_pos = m.light_pos.copy()
+                  sink: Callable[[NDArray[np.uint8]], None],
+                  models: list[mujoco.MjModel] | None = None, state_after: StateAfter | None = None) -> int:
+    """Render `n_frames` frames at settings.fps from recorded states, hand each RGB (H, W, 3) array to `sink`.
+
+    `states`: the backend model's state after each physics step; or, for a simulation that changed models
+    (sim/detach.py), `models` and `state_after(row)` giving which model and its state after physics step `row`.
+    """
+    if models is None or state_after is None:
+        assert states is not None
+        recorded = states
+        models = [backend.model]
+
+        def state_after(row: int) -> tuple[int, NDArray[np.float64]]:
+            return 0, backend.initial_state if row < 0 else recorded[row]
+
+    views: dict[int, tuple[mujoco.MjModel, mujoco.MjData, mujoco.Renderer, NDArray[np.float64]]] = {}
     dt = trace.dt
     k = backend.settings.substeps
     steps = frame_steps(n_frames, settings.fps, dt)
@@ -260,14 +272,26 @@ def render_frames(backend: MujocoBackend, trace: Trace, states: NDArray[np.float
     cam.azimuth = math.degrees(math.atan2(fwd[1], fwd[0]))
     cam.elevation = math.degrees(math.asin(float(np.clip(fwd[2], -1, 1))))
     overlay = _Overlay(settings.width, settings.height) if settings.overlay else None
-    view = mujoco.MjData(m)
-    renderer = make_renderer(m, settings.width, settings.height)
-    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False  # mirror image under the ground: clutter
+
+    def view_of(i: int) -> tuple[mujoco.MjModel, mujoco.MjData, mujoco.Renderer, NDArray[np.float64]]:
+        if i not in views:
+            m = copy.copy(models[i])  # visual settings only: the physics model stays untouched
+            m.vis.quality.shadowsize = min(int(m.vis.quality.shadowsize), SHADOW_SIZE)  # software GL: smaller map
+            # directional-light shadows cover +-shadowclip * extent around the light: keep the box near the robot
+            # (the light follows the tracked point below) so the shadow map's texels are not spread over the plane
+            m.vis.map.shadowclip = max(1.5, 3.0 * robot_reach_m(backend)) / max(float(m.stat.extent), 1e-6)
+            renderer = make_renderer(m, settings.width, settings.height)
+            renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False  # mirror image under the ground
+            views[i] = (m, mujoco.MjData(m), renderer, m.light_pos.copy())
+        return views[i]
+
     try:
         prev = 0
         for c in steps:
             c = int(c)
-            mujoco.mj_setState(m, view, backend.initial_state if c == 0 else states[c * k - 1], spec)
+            i, state = state_after(c * k - 1)
+            m, view, renderer, light_pos = view_of(i)
+            mujoco.mj_setState(m, view, state, spec)
             j = min(c, trace.n_steps - 1)  # the trace sample of the state after c control steps
             m.light_pos[:, :2] = light_pos[:, :2] + com[j, :2]
             mujoco.mj_forward(m, view)
@@ -282,17 +306,29 @@ def render_frames(backend: MujocoBackend, trace: Trace, states: NDArray[np.float
             prev = c
             sink(np.ascontiguousarray(frame))
     finally:
-        renderer.close()
+        for _, _, renderer, _ in views.values():
+            renderer.close()
     return int(steps.size)
 
 
 def render_video(backend: MujocoBackend, q_target: NDArray[np.float64], walk_start: int, out: Path,
-                 settings: VideoSettings, n_frames: int, weight_n: float) -> Recording:
-    """Re-simulate the targets, render `n_frames` frames and write them atomically to `out` (.mp4 / .gif)."""
+                 settings: VideoSettings, n_frames: int, weight_n: float,
+                 detach_from: int | None = None) -> Recording:
+    """Re-simulate the targets, render `n_frames` frames and write them atomically to `out` (.mp4 / .gif).
+
+    detach_from: simulate the locks opening from that sample on (sim/detach.py; None: rigid, as evaluated).
+    """
     fmt = video_format(out)
     if not 1 <= n_frames <= MAX_FRAMES:
         raise UserError(f"render: {n_frames} frames; use --seconds x --fps between 1 and {MAX_FRAMES} frames")
-    trace, states = step_simulation(backend, q_target, walk_start)
+    states: NDArray[np.float64] | None = None
+    models: list[mujoco.MjModel] | None = None
+    state_after: StateAfter | None = None
+    if detach_from is None:
+        trace, states = step_simulation(backend, q_target, walk_start)
+    else:
+        run = simulate_detaching(backend, q_target, walk_start, detach_from)
+        trace, models, state_after = run.trace, run.models, run.state_after
     out = Path(out)
     with atomic_path(out) as tmp:
         writer = _Writer(tmp, fmt, settings.fps)
@@ -303,7 +339,7 @@ def render_video(backend: MujocoBackend, q_target: NDArray[np.float64], walk_sta
             bar.update(1)
 
         try:
-            n = render_frames(backend, trace, states, n_frames, settings, weight_n, sink)
+            n = render_frames(backend, trace, states, n_frames, settings, weight_n, sink, models, state_after)
         finally:
             bar.close()
             writer.close()

@@ -48,11 +48,22 @@ class Trace:
     status: str = "ok"  # ok | diverged | error | timeout
     message: str = ""
     warnings: dict[str, int] = field(default_factory=dict)
+    # simulated detachment (sim/detach.py) only: (T, n_joints) the joint's module is no longer part of the robot
+    # (its lock or one nearer the body opened); None: every module attached throughout
+    lost: NDArray[np.bool_] | None = None
+    detached: tuple[tuple[str, float], ...] = ()  # (connector, time_s) of each lock that opened, in order
 
     @property
     def n_steps(self) -> int:
         """Number of samples."""
         return int(self.com.shape[0])
+
+    def leg_lost(self, foot_joint: tuple[int, ...]) -> NDArray[np.bool_]:
+        """(T, n_legs) the leg's foot is no longer the robot's (a lock on its chain opened); foot_joint: each leg's
+        foot body's joint (Geometry.foot_joint)."""
+        if self.lost is None:
+            return np.zeros((self.n_steps, len(foot_joint)), dtype=bool)
+        return np.asarray(self.lost[:, list(foot_joint)])
 
     @property
     def nonfoot_contact(self) -> NDArray[np.bool_]:

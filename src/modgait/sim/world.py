@@ -4,8 +4,8 @@ A `World` is engine-neutral data (drawn by `modgait.problem.robustness.sample_wo
 builds its model from `world_robot` (masses, payload, PD gains, peak torque), `world_terrain` (friction, step
 height), `world_gravity` (slope) and `world_heightfield` (rough ground instead of the plane); the command latency
 and noise are applied to the joint targets before any engine sees them (`world_commands`), so both engines get
-the same commands. Connector compliance is not modelled: the catalogue has no connector specs yet; a compliant
-connector would become a spring-damper joint in `world_robot` (the hook) once it has.
+the same commands. A compliant connector (stiffness in its spec) is part of the robot every world starts from:
+`world_robot` keeps the specs and the MJCF writer makes each such lock a spring (sim/mjcf.py, docs/connectors.md).
 """
 
 from __future__ import annotations

@@ -32,14 +32,15 @@ def mujoco_backend(ev: Evaluator) -> MujocoBackend:
 def render_solution(src: SolutionSource, out: Path, seconds: float | None = None, fps: float = 30.0,
                     size: str = "640x480", overlay: bool = True, azimuth_deg: float = 110.0,
                     elevation_deg: float = -20.0, distance_m: float | None = None,
-                    world_seed: int | None = None) -> dict[str, Any]:
+                    world_seed: int | None = None, simulate_detachment: bool = False) -> dict[str, Any]:
     """Render the gait to an mp4 / gif; `seconds` defaults to the evaluation (settle + start-up + walking window).
 
     The simulation always covers the whole evaluation (and, for a longer video, continues the gait), so the
     summary's metrics are those of the evaluated window, whatever the video's length: equal to the stored
     ones (``stored``, when the gait comes from a run) up to the engine's determinism. `world_seed`: in that
     sampled world of the problem's [robustness] distribution (its model, ground and commands; equal to
-    `evaluate --world-seed`).
+    `evaluate --world-seed`). `simulate_detachment`: locks open as in `evaluate --simulate-detachment`, and the
+    video shows the modules they held dropping off (the summary lists them in `detached_connectors`).
     """
     fmt = video_format(out)
     width, height = parse_size(size, fmt)
@@ -59,7 +60,8 @@ def render_solution(src: SolutionSource, out: Path, seconds: float | None = None
                              elevation_deg=elevation_deg, distance_m=distance_m)
     world = ev.world(world_seed)
     rec = render_video(mujoco_backend(ev).for_world(world), world_commands(plan.q_target, s.dt, world),
-                       sched.walk_start, Path(out), settings, n_frames, ev.geometry.weight_n)
+                       sched.walk_start, Path(out), settings, n_frames, ev.geometry.weight_n,
+                       detach_from=sched.n_settle if simulate_detachment else None)
     summary: dict[str, Any] = {"path": str(rec.path), "format": rec.fmt, "frames": rec.frames, "fps": fps,
                                "width": width, "height": height, "seconds": duration,
                                "gl": os.environ.get("MUJOCO_GL", ""), "source": src.origin,
@@ -71,4 +73,6 @@ def render_solution(src: SolutionSource, out: Path, seconds: float | None = None
         summary["stored"] = summary_metrics(src.metrics)
     if world is not None:
         summary["world"] = world.describe()
+    if simulate_detachment:
+        summary["detached_connectors"] = [{"name": n, "time_s": t} for n, t in rec.trace.detached]
     return summary

@@ -184,14 +184,18 @@ class ReplayResult:
     deviation: dict[str, float]  # |replayed - recorded| / max(|recorded|, REPLAY_FLOOR)
     within: bool  # every objective's deviation <= REPLAY_RTOL
     metrics: dict[str, Any] = field(default_factory=dict)
+    detached: list[dict[str, object]] | None = None  # with simulated detachment: the locks that opened
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-friendly summary."""
-        return {"rate_hz": self.rate_hz, "control_hz": self.control_hz, "window_s": self.window_s,
-                "complete": self.complete, "objectives": self.objectives, "recorded": self.recorded,
-                "deviation": self.deviation, "rtol": REPLAY_RTOL, "floor": REPLAY_FLOOR, "within": self.within,
-                "status": self.metrics.get("status"), "fell": self.metrics.get("fell"),
-                "success": self.metrics.get("success")}
+        out = {"rate_hz": self.rate_hz, "control_hz": self.control_hz, "window_s": self.window_s,
+               "complete": self.complete, "objectives": self.objectives, "recorded": self.recorded,
+               "deviation": self.deviation, "rtol": REPLAY_RTOL, "floor": REPLAY_FLOOR, "within": self.within,
+               "status": self.metrics.get("status"), "fell": self.metrics.get("fell"),
+               "success": self.metrics.get("success")}
+        if self.detached is not None:
+            out["detached_connectors"] = self.detached
+        return out
 
 
 def deviation(replayed: dict[str, float], recorded: dict[str, float]) -> dict[str, float]:
@@ -246,10 +250,12 @@ def demanded_torque(traj: Trajectory, method: str = "cubic") -> dict[str, Any]:
             "how": f"re-simulated in {cfg.engine} from {t0 + settle * dt:g} s to {t0 + (n - 1) * dt:g} s"}
 
 
-def replay_trajectory(traj: Trajectory, cfg: ProblemConfig | None = None, method: str = "cubic") -> ReplayResult:
+def replay_trajectory(traj: Trajectory, cfg: ProblemConfig | None = None, method: str = "cubic",
+                      simulate_detachment: bool = False) -> ReplayResult:
     """Simulate a trajectory (resampled to the control rate) and compare its objectives with the file's.
 
     At the control rate the file's samples are used as they are (the replay is then the evaluation itself).
+    simulate_detachment: locks open in the replay as in `evaluate --simulate-detachment`.
     """
     cfg = cfg or problem_of(traj)
     check_trajectory_robot(traj, cfg.robot, cfg.package_path)
@@ -272,19 +278,21 @@ def replay_trajectory(traj: Trajectory, cfg: ProblemConfig | None = None, method
     if n - walk_start < 2:
         raise UserError(f"replay: the trajectory ends at {last:g} s, before its walking window at {walk_start_s:g} s")
     q = control_targets(traj, n, dt, method)
-    m = ev.run_targets(q, walk_start, traj.period_s, startup_start=int(round(settle_s / dt))).metrics.to_dict()
+    e = ev.run_targets(q, walk_start, traj.period_s, startup_start=int(round(settle_s / dt)),
+                       simulate_detachment=simulate_detachment)
+    m = e.metrics.to_dict()
     got = {k: float(m[k]) for k in (*OBJECTIVE_KEYS, "torque_violation")}
     rec = {**{k: float(v) for k, v in traj.objectives.items() if v is not None},
            "torque_violation": traj.torque_violation}
     dev = deviation(got, rec)
     within = all(dev.get(k, math.inf) <= REPLAY_RTOL for k in OBJECTIVE_KEYS)
     return ReplayResult(traj.rate_hz, cfg.sim.control_hz, (n - 1 - walk_start) * dt, n == want, got, rec, dev,
-                        within and n == want, m)
+                        within and n == want, m, e.detached)
 
 
-def replay_trajectory_file(path: Path, method: str = "cubic") -> ReplayResult:
+def replay_trajectory_file(path: Path, method: str = "cubic", simulate_detachment: bool = False) -> ReplayResult:
     """Load a trajectory file and replay it in simulation (see replay_trajectory)."""
-    return replay_trajectory(load_trajectory(path), method=method)
+    return replay_trajectory(load_trajectory(path), method=method, simulate_detachment=simulate_detachment)
 
 
 def export_solution(src: SolutionSource, out: Path, rate_hz: float, cycles: int | None = None,

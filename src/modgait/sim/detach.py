@@ -1,0 +1,317 @@
+"""Locks that open in the simulation (`--simulate-detachment`): MuJoCo stepped with the dwell filter online.
+
+The gait runs on the backend's own model, step for step as its rollout (bit-identical), and after the forward
+pass of every control step the connectors' wrenches give their utilisation u (`robot.connector`) and the online
+dwell filter its filtered value. When a connector's filtered u exceeds 1 (from the start of the commanded motion
+on), its lock opens: the simulation goes on from that same state on a model in which the module after the lock
+(the joint's body and everything beyond it) is a free body of the world, no longer part of the robot's tree.
+So until the first lock opens the physics are the default model's, and the post-hoc `detach_time_s` of the
+normal simulation is the simulated opening time. docs/connectors.md ("Detachment in the engine").
+
+After an opening, the lost modules are not the robot's: the robot's centre of mass, its body contact and the
+foot contacts are those of the modules still attached (the lost leg is no foot), the lost joints' wrenches and
+demanded torques are 0 and their servos hold the last targets they got. `Trace.lost` marks them per sample.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from modgait.robot.connector import DwellFilter, dwell_samples, resolve_wrench, utilisation
+from modgait.sim.mjcf import hfield_data
+from modgait.sim.mujoco_backend import MujocoBackend
+from modgait.sim.trace import Trace
+
+__all__ = ["Detachment", "DetachingRun", "simulate_detaching", "variant_xml"]
+
+_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+_NQ = {int(mujoco.mjtJoint.mjJNT_FREE): 7, int(mujoco.mjtJoint.mjJNT_BALL): 4,
+       int(mujoco.mjtJoint.mjJNT_SLIDE): 1, int(mujoco.mjtJoint.mjJNT_HINGE): 1}
+_NV = {int(mujoco.mjtJoint.mjJNT_FREE): 6, int(mujoco.mjtJoint.mjJNT_BALL): 3,
+       int(mujoco.mjtJoint.mjJNT_SLIDE): 1, int(mujoco.mjtJoint.mjJNT_HINGE): 1}
+
+
+@dataclass(frozen=True)
+class Detachment:
+    """A lock that opened: its connector (named after its joint) and the sample time at which it opened."""
+
+    name: str
+    time_s: float  # the first sample whose filtered utilisation exceeded 1, on the Trace's time axis
+    step: int  # that sample's index
+
+    def to_dict(self) -> dict[str, object]:
+        """The JSON form (`detached_connectors` entries)."""
+        return {"name": self.name, "time_s": self.time_s}
+
+
+@dataclass
+class DetachingRun:
+    """One detaching simulation: its Trace, the locks that opened, and the engine models and states it went through.
+
+    models[0] is the backend's model; models[k] (k > 0) the model after the k-th set of openings, entered at physics
+    step starts[k]; states[k] holds the FULLPHYSICS state after each physics step simulated on models[k].
+    """
+
+    trace: Trace
+    detachments: list[Detachment]
+    models: list[mujoco.MjModel] = field(default_factory=list)
+    starts: list[int] = field(default_factory=list)
+    states: list[NDArray[np.float64]] = field(default_factory=list)
+    initial_state: NDArray[np.float64] | None = None
+
+    def state_after(self, row: int) -> tuple[int, NDArray[np.float64]]:
+        """(model index, state) after physics step `row` (-1: the initial state, on models[0])."""
+        if row < 0:
+            assert self.initial_state is not None
+            return 0, self.initial_state
+        k = int(np.searchsorted(self.starts, row, side="right")) - 1
+        return k, self.states[k][row - self.starts[k]]
+
+
+def variant_xml(xml: str, opened: list[str]) -> tuple[str, list[str]]:
+    """The MJCF `xml` with the bodies `opened` cut loose: each moved to the world with a free joint in place of its
+    own joints (and their actuators and lock springs removed). Returns the XML and the names of the joints removed.
+    """
+    root = ET.fromstring(xml)
+    world = root.find("worldbody")
+    assert world is not None
+    parent = {c: p for p in root.iter() for c in p}
+    removed: list[str] = []
+    for name in opened:
+        el = world.find(f".//body[@name='{name}']")
+        if el is None:
+            raise ValueError(f"no body {name!r} in the model")
+        parent[el].remove(el)
+        for j in el.findall("joint"):
+            removed.append(j.get("name", ""))
+            el.remove(j)
+        el.insert(0, ET.Element("freejoint", name=f"{name}_detached"))
+        el.set("pos", "0 0 0")
+        el.set("quat", "1 0 0 0")
+        world.append(el)
+    gone = set(removed)
+    for section, key in (("actuator", "joint"), ("tendon", None)):
+        sec = root.find(section)
+        if sec is None:
+            continue
+        for item in list(sec):
+            refs = [item.get(key, "")] if key else [c.get("joint", "") for c in item]
+            if any(r in gone for r in refs):
+                sec.remove(item)
+        if not len(sec):
+            root.remove(sec)
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode"), removed
+
+
+def _joint_slices(m: mujoco.MjModel) -> dict[str, tuple[int, int, int, int]]:
+    """name -> (qpos address, nq, dof address, nv) of every joint."""
+    return {m.joint(j).name: (int(m.jnt_qposadr[j]), _NQ[int(m.jnt_type[j])], int(m.jnt_dofadr[j]),
+                              _NV[int(m.jnt_type[j])]) for j in range(m.njnt)}
+
+
+def _index_map(src: dict[str, tuple[int, int, int, int]], dst: dict[str, tuple[int, int, int, int]]
+               ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """qpos and dof indices (src, dst) of the joints both models have."""
+    qs: list[int] = []
+    qd: list[int] = []
+    vs: list[int] = []
+    vd: list[int] = []
+    for name, (qa, nq, va, nv) in dst.items():
+        if name in src:
+            qa0, _, va0, _ = src[name]
+            qs += range(qa0, qa0 + nq)
+            qd += range(qa, qa + nq)
+            vs += range(va0, va0 + nv)
+            vd += range(va, va + nv)
+    return (np.array(qs, dtype=np.int64), np.array(qd, dtype=np.int64), np.array(vs, dtype=np.int64),
+            np.array(vd, dtype=np.int64))
+
+
+class _Variant:
+    """A model with some locks open, and how its joints and actuators map onto the backend's model."""
+
+    def __init__(self, backend: MujocoBackend, model: mujoco.MjModel, removed: set[str]) -> None:
+        base = backend.model
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.removed = removed
+        slices = _joint_slices(model)
+        self.q_src, self.q_dst, self.v_src, self.v_dst = _index_map(slices, _joint_slices(base))  # to the base
+        self.free = [(name, model.body(name[: -len("_detached")]).id) for name in slices if name.endswith("_detached")]
+        self.actuators = np.array([base.actuator(model.actuator(i).name).id for i in range(model.nu)],
+                                  dtype=np.int64)
+        self.kept_dofs = np.zeros(base.nv, dtype=bool)  # the base model's dofs this model still has
+        self.kept_dofs[self.v_dst] = True
+
+
+def _enter(src_model: mujoco.MjModel, src: mujoco.MjData, var: _Variant) -> None:
+    """Set var.data to the physical state of `src`: shared joints copied, each newly free body placed and moving
+    as it does in `src` (so no body jumps), the solver's warm start carried where the joints match."""
+    m, d = var.model, var.data
+    mujoco.mj_resetData(m, d)
+    mujoco.mj_forward(src_model, src)
+    d.time = src.time
+    qs, qd, vs, vd = _index_map(_joint_slices(src_model), _joint_slices(m))
+    d.qpos[qd] = src.qpos[qs]
+    d.qvel[vd] = src.qvel[vs]
+    d.qacc_warmstart[vd] = src.qacc_warmstart[vs]
+    names = _joint_slices(src_model)
+    for jname, body in var.free:
+        if jname in names:
+            continue
+        qa, va = int(m.jnt_qposadr[m.joint(jname).id]), int(m.jnt_dofadr[m.joint(jname).id])
+        b0 = src_model.body(m.body(body).name).id
+        d.qpos[qa:qa + 3] = src.xpos[b0]
+        d.qpos[qa + 3:qa + 7] = src.xquat[b0]
+        world, local = np.zeros(6), np.zeros(6)
+        mujoco.mj_objectVelocity(src_model, src, mujoco.mjtObj.mjOBJ_BODY, b0, world, 0)
+        mujoco.mj_objectVelocity(src_model, src, mujoco.mjtObj.mjOBJ_BODY, b0, local, 1)
+        d.qvel[va:va + 3] = world[3:]  # a free joint's velocity: linear in the world frame, angular in the body's
+        d.qvel[va + 3:va + 6] = local[:3]
+        d.qacc_warmstart[va:va + 6] = 0.0
+    d.ctrl[:] = src.ctrl[var.actuators] if src_model.nu == m.nu else 0.0
+
+
+def _subtree_joints(backend: MujocoBackend, j: int) -> list[int]:
+    """Joint j and every joint beyond it in its chain (the joints a lock at j takes with it when it opens)."""
+    rob = backend.robot
+    children: dict[int, list[int]] = {}
+    for i, b in enumerate(rob.bodies):
+        children.setdefault(b.parent, []).append(i)
+    body_joint = {bi: k for k, bi in enumerate(rob.joint_body)}
+    out: list[int] = []
+    stack = [rob.joint_body[j]]
+    while stack:
+        bi = stack.pop()
+        if bi in body_joint:
+            out.append(body_joint[bi])
+        stack.extend(children.get(bi, []))
+    return sorted(out)
+
+
+def simulate_detaching(backend: MujocoBackend, q_target: NDArray[np.float64], walk_start: int,
+                       check_from: int) -> DetachingRun:
+    """Simulate joint targets (n, n_joints) with locks that open when their dwell-filtered utilisation exceeds 1.
+
+    `check_from`: the first sample at which a lock may open (the start of the commanded motion, as the post-hoc
+    `detach_time_s`). The Trace is read out as the backend's (same samples, same sensors), with the lost modules
+    masked (module docstring); it carries `lost` and `detached`.
+    """
+    rob, s = backend.robot, backend.settings
+    m0 = backend.model
+    n, k = int(q_target.shape[0]), s.substeps
+    specs = rob.connector_specs()
+    axes = rob.connector_axes()
+    dwell = DwellFilter([dwell_samples(spec.dwell_s, s.dt) for spec in specs])
+    nj = rob.n_joints
+    f_adr = backend._sadr[f"{rob.joints[0].name}_force"][0]
+    m_adr = backend._sadr[f"{rob.joints[0].name}_torque"][0]
+    ctrl = backend._member_controls(q_target)
+    d = mujoco.MjData(m0)
+    mujoco.mj_setState(m0, d, backend.initial_state, _SPEC)
+    nstate = backend.initial_state.size
+    canon = np.empty((n * k, nstate))  # every state in the backend model's layout (for its readout)
+    sens = np.empty((n * k, m0.nsensordata))
+    lost = np.zeros((n, nj), dtype=bool)
+    lost_now = np.zeros(nj, dtype=bool)
+    detachments: list[Detachment] = []
+    models, starts, native = [m0], [0], [np.empty((n * k, nstate))]
+    var: _Variant | None = None
+    model, data = m0, d
+    held = np.zeros(nj)  # the last targets of the lost joints' servos
+    warnings: dict[str, int] = {}
+    opened: list[str] = []
+    last_canon = backend.initial_state.copy()
+    off_q = mujoco.mj_stateSize(m0, mujoco.mjtState.mjSTATE_TIME)
+    off_v = off_q + m0.nq
+    for t in range(n):
+        mujoco.mj_forward(model, data)  # the sensors of sample t (mj_step recomputes the same: bit-identical)
+        sd = data.sensordata
+        force = sd[f_adr:f_adr + 3 * nj].reshape(1, nj, 3)
+        moment = sd[m_adr:m_adr + 3 * nj].reshape(1, nj, 3)
+        u = utilisation(resolve_wrench(force, moment, axes), specs)[0]
+        filtered = dwell.update(np.where(lost_now, 0.0, u))
+        if t >= check_from:
+            newly = [j for j in np.flatnonzero((filtered > 1.0) & ~lost_now)]
+            if newly:
+                for j in newly:
+                    detachments.append(Detachment(rob.joints[j].name, t * s.dt, t))
+                    for jj in _subtree_joints(backend, int(j)):
+                        if not lost_now[jj]:
+                            lost_now[jj] = True
+                            held[jj] = q_target[t, jj]
+                opened += [rob.bodies[rob.joint_body[j]].name for j in newly]
+                _collect(data, warnings)
+                xml, removed = variant_xml(backend.xml, opened)
+                vm = mujoco.MjModel.from_xml_string(xml)
+                if backend.heightfield is not None:
+                    vm.hfield_data[:] = hfield_data(backend.heightfield)
+                new = _Variant(backend, vm, set(removed))
+                _enter(model, data, new)
+                var, model, data = new, vm, new.data
+                models.append(vm)
+                starts.append(t * k)
+                native.append(np.empty((n * k - t * k, mujoco.mj_stateSize(vm, _SPEC))))
+        lost[t] = lost_now
+        for sub in range(k):
+            row = t * k + sub
+            c = ctrl[row]
+            if lost_now.any():
+                c = np.where(lost_now, held, c)
+            data.ctrl[:] = c if var is None else c[var.actuators]
+            mujoco.mj_step(model, data)
+            mujoco.mj_getState(model, data, native[-1][row - starts[-1]], _SPEC)
+            sens[row] = data.sensordata
+            if var is None:
+                canon[row] = native[-1][row - starts[-1]]
+            else:
+                last_canon[0] = data.time
+                q = last_canon[off_q:off_q + m0.nq]
+                v = last_canon[off_v:off_v + m0.nv]
+                q[var.q_dst] = data.qpos[var.q_src]
+                v[var.v_dst] = data.qvel[var.v_src]
+                v[~var.kept_dofs] = 0.0  # a removed joint holds still in the readout
+                canon[row] = last_canon
+            last_canon = canon[row].copy()
+    _collect(data, warnings)
+    trace = backend._trace(canon, sens, q_target, n, walk_start, copy=True)
+    trace.warnings.update(warnings)
+    if detachments:
+        _mask_lost(backend, trace, sens[0:n * k:k], lost)
+        trace.lost = lost
+        trace.detached = tuple((dt.name, dt.time_s) for dt in detachments)
+    return DetachingRun(trace, detachments, models, starts, native, backend.initial_state.copy())
+
+
+def _collect(data: mujoco.MjData, warnings: dict[str, int]) -> None:
+    """Add an engine's warning counts to `warnings`."""
+    for wi in range(int(mujoco.mjtWarning.mjNWARNING)):
+        num = int(data.warning[wi].number)
+        if num:
+            name = mujoco.mjtWarning(wi).name
+            warnings[name] = warnings.get(name, 0) + num
+
+
+def _mask_lost(backend: MujocoBackend, tr: Trace, sd: NDArray[np.float64], lost: NDArray[np.bool_]) -> None:
+    """The lost modules out of the robot's readout: no wrench, no demanded torque, no foot, no body contact."""
+    rob = backend.robot
+    tr.joint_force[lost] = 0.0
+    tr.joint_moment[lost] = 0.0
+    tr.tau_demand[lost] = 0.0
+    foot_joint = [rob.joint_body.index(leg.foot_body) for leg in rob.legs]
+    leg_lost = lost[:, foot_joint]
+    attached = ~leg_lost
+    tr.foot_contact &= attached
+    tr.foot_force[leg_lost] = 0.0
+    nl = rob.n_legs
+    contact = backend._block(sd, "leg1_foot_contact", nl, 4)[:, :, 0]
+    shank = backend._block(sd, "leg1_shank_touch", nl, 1)[:, :, 0]
+    touch = backend._sensor(sd, "robot_touch")[:, 0]
+    tr.body_contact = touch > (shank * attached).sum(axis=1)
+    tr.leg_contact = np.asarray(((shank > contact) & attached).any(axis=1))
