@@ -22,7 +22,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from modgait.robot.connector import DwellFilter, dwell_samples, resolve_wrench, utilisation
+from modgait.robot.connector import dwell_filter, dwell_samples, resolve_wrench, utilisation
 from modgait.sim.mjcf import hfield_data
 from modgait.sim.mujoco_backend import MujocoBackend
 from modgait.sim.trace import Trace
@@ -195,90 +195,130 @@ def _subtree_joints(backend: MujocoBackend, j: int) -> list[int]:
     return sorted(out)
 
 
+CHUNK_S = 0.25  # simulated ahead before the locks are checked; a lock that opened in it is rolled back to
+
+
+@dataclass(eq=False)
+class _Segment:
+    """The physics steps simulated on one model: from physics step `start` on, the state after and the solver's
+    warm start before each of them."""
+
+    model: mujoco.MjModel
+    variant: _Variant | None
+    start: int
+    native: NDArray[np.float64]
+    warm: NDArray[np.float64]
+
+
+def _segment(model: mujoco.MjModel, variant: _Variant | None, start: int, end: int) -> _Segment:
+    return _Segment(model, variant, start, np.empty((end - start, mujoco.mj_stateSize(model, _SPEC))),
+                    np.empty((end - start, model.nv)))
+
+
 def simulate_detaching(backend: MujocoBackend, q_target: NDArray[np.float64], walk_start: int,
                        check_from: int) -> DetachingRun:
     """Simulate joint targets (n, n_joints) with locks that open when their dwell-filtered utilisation exceeds 1.
 
     `check_from`: the first sample at which a lock may open (the start of the commanded motion, as the post-hoc
-    `detach_time_s`). The Trace is read out as the backend's (same samples, same sensors), with the lost modules
+    `detach_time_s`). The engine steps CHUNK_S ahead, then the chunk's samples give u and the dwell filter (the
+    vectorised `dwell_filter` over the chunk and the samples before it, equal to the online `DwellFilter`); at the
+    first sample whose filtered u exceeds 1 the simulation goes back to the state before it and goes on from there
+    with the lock open. The Trace is read out as the backend's (same samples, same sensors), with the lost modules
     masked (module docstring); it carries `lost` and `detached`.
     """
     rob, s = backend.robot, backend.settings
     m0 = backend.model
     n, k = int(q_target.shape[0]), s.substeps
-    specs = rob.connector_specs()
-    axes = rob.connector_axes()
-    dwell = DwellFilter([dwell_samples(spec.dwell_s, s.dt) for spec in specs])
+    specs, axes = rob.connector_specs(), rob.connector_axes()
+    windows = [dwell_samples(spec.dwell_s, s.dt) for spec in specs]
+    history = max(windows) - 1  # samples before a chunk its filter needs
     nj = rob.n_joints
     f_adr = backend._sadr[f"{rob.joints[0].name}_force"][0]
     m_adr = backend._sadr[f"{rob.joints[0].name}_torque"][0]
     ctrl = backend._member_controls(q_target)
-    d = mujoco.MjData(m0)
-    mujoco.mj_setState(m0, d, backend.initial_state, _SPEC)
-    nstate = backend.initial_state.size
-    canon = np.empty((n * k, nstate))  # every state in the backend model's layout (for its readout)
+    canon = np.empty((n * k, backend.initial_state.size))  # every state in the backend model's layout (readout)
     sens = np.empty((n * k, m0.nsensordata))
+    u_all = np.zeros((n, nj))
     lost = np.zeros((n, nj), dtype=bool)
     lost_now = np.zeros(nj, dtype=bool)
-    detachments: list[Detachment] = []
-    models, starts, native = [m0], [0], [np.empty((n * k, nstate))]
-    var: _Variant | None = None
-    model, data = m0, d
     held = np.zeros(nj)  # the last targets of the lost joints' servos
-    warnings: dict[str, int] = {}
+    detachments: list[Detachment] = []
     opened: list[str] = []
-    last_canon = backend.initial_state.copy()
+    warnings: dict[str, int] = {}
+    seg = _segment(m0, None, 0, n * k)
+    segments = [seg]
+    data = mujoco.MjData(m0)
+    mujoco.mj_setState(m0, data, backend.initial_state, _SPEC)
     off_q = mujoco.mj_stateSize(m0, mujoco.mjtState.mjSTATE_TIME)
     off_v = off_q + m0.nq
-    for t in range(n):
-        mujoco.mj_forward(model, data)  # the sensors of sample t (mj_step recomputes the same: bit-identical)
-        sd = data.sensordata
-        force = sd[f_adr:f_adr + 3 * nj].reshape(1, nj, 3)
-        moment = sd[m_adr:m_adr + 3 * nj].reshape(1, nj, 3)
-        u = utilisation(resolve_wrench(force, moment, axes), specs)[0]
-        filtered = dwell.update(np.where(lost_now, 0.0, u))
-        if t >= check_from:
-            newly = [j for j in np.flatnonzero((filtered > 1.0) & ~lost_now)]
-            if newly:
-                for j in newly:
-                    detachments.append(Detachment(rob.joints[j].name, t * s.dt, t))
-                    for jj in _subtree_joints(backend, int(j)):
-                        if not lost_now[jj]:
-                            lost_now[jj] = True
-                            held[jj] = q_target[t, jj]
-                opened += [rob.bodies[rob.joint_body[j]].name for j in newly]
-                _collect(data, warnings)
-                xml, removed = variant_xml(backend.xml, opened)
-                vm = mujoco.MjModel.from_xml_string(xml)
-                if backend.heightfield is not None:
-                    vm.hfield_data[:] = hfield_data(backend.heightfield)
-                new = _Variant(backend, vm, set(removed))
-                _enter(model, data, new)
-                var, model, data = new, vm, new.data
-                models.append(vm)
-                starts.append(t * k)
-                native.append(np.empty((n * k - t * k, mujoco.mj_stateSize(vm, _SPEC))))
-        lost[t] = lost_now
-        for sub in range(k):
-            row = t * k + sub
-            c = ctrl[row]
-            if lost_now.any():
-                c = np.where(lost_now, held, c)
-            data.ctrl[:] = c if var is None else c[var.actuators]
-            mujoco.mj_step(model, data)
-            mujoco.mj_getState(model, data, native[-1][row - starts[-1]], _SPEC)
+    last_canon = backend.initial_state.copy()
+
+    def command(row: int) -> NDArray[np.float64]:
+        """The servo targets of physics step `row` on the current model (lost servos hold theirs)."""
+        c = np.where(lost_now, held, ctrl[row]) if lost_now.any() else ctrl[row]
+        return c if seg.variant is None else c[seg.variant.actuators]
+
+    chunk = max(1, int(round(CHUNK_S / s.dt)))
+    t = eval_from = 0
+    while t < n:
+        t1 = min(n, t + chunk)
+        var = seg.variant
+        for row in range(t * k, t1 * k):
+            i = row - seg.start
+            seg.warm[i] = data.qacc_warmstart
+            data.ctrl[:] = command(row)
+            mujoco.mj_step(seg.model, data)
+            mujoco.mj_getState(seg.model, data, seg.native[i], _SPEC)
             sens[row] = data.sensordata
             if var is None:
-                canon[row] = native[-1][row - starts[-1]]
-            else:
+                canon[row] = seg.native[i]
+            else:  # the base model's layout: shared joints copied, a removed joint held still
                 last_canon[0] = data.time
-                q = last_canon[off_q:off_q + m0.nq]
-                v = last_canon[off_v:off_v + m0.nv]
-                q[var.q_dst] = data.qpos[var.q_src]
-                v[var.v_dst] = data.qvel[var.v_src]
-                v[~var.kept_dofs] = 0.0  # a removed joint holds still in the readout
+                last_canon[off_q + var.q_dst] = data.qpos[var.q_src]
+                last_canon[off_v + var.v_dst] = data.qvel[var.v_src]
+                last_canon[off_v:off_v + m0.nv][~var.kept_dofs] = 0.0
                 canon[row] = last_canon
-            last_canon = canon[row].copy()
+        lost[t:t1] = lost_now
+        rows = sens[eval_from * k:t1 * k:k]  # sample t's sensors: the first physics step of control step t
+        u = utilisation(resolve_wrench(rows[:, f_adr:f_adr + 3 * nj].reshape(-1, nj, 3),
+                                       rows[:, m_adr:m_adr + 3 * nj].reshape(-1, nj, 3), axes), specs)
+        u_all[eval_from:t1] = np.where(lost_now, 0.0, u)
+        lo = max(0, eval_from - history)
+        over = (dwell_filter(u_all[lo:t1], windows)[eval_from - lo:] > 1.0) & ~lost_now
+        over[:max(0, check_from - eval_from)] = False
+        hit = np.flatnonzero(over.any(axis=1))
+        if not hit.size:
+            t = eval_from = t1
+            continue
+        ts = eval_from + int(hit[0])  # the sample the locks open at: back to the state before it
+        row0 = ts * k
+        if row0 == 0:
+            mujoco.mj_setState(seg.model, data, backend.initial_state, _SPEC)
+            data.qacc_warmstart[:] = 0.0
+        else:
+            mujoco.mj_setState(seg.model, data, seg.native[row0 - 1 - seg.start], _SPEC)
+            data.qacc_warmstart[:] = seg.warm[row0 - seg.start]
+        last_canon = canon[row0 - 1].copy() if row0 else backend.initial_state.copy()
+        _collect(data, warnings)
+        for j in (int(j) for j in np.flatnonzero(over[hit[0]])):
+            detachments.append(Detachment(rob.joints[j].name, ts * s.dt, ts))
+            opened.append(rob.bodies[rob.joint_body[j]].name)
+            for jj in _subtree_joints(backend, j):
+                if not lost_now[jj]:
+                    lost_now[jj] = True
+                    held[jj] = q_target[ts, jj]
+        xml, removed = variant_xml(backend.xml, opened)
+        vm = mujoco.MjModel.from_xml_string(xml)
+        if backend.heightfield is not None:
+            vm.hfield_data[:] = hfield_data(backend.heightfield)
+        new = _Variant(backend, vm, set(removed))
+        _enter(seg.model, data, new)
+        seg.native, seg.warm = seg.native[:row0 - seg.start], seg.warm[:row0 - seg.start]
+        seg = _segment(vm, new, row0, n * k)
+        segments.append(seg)
+        data = new.data
+        t, eval_from = ts, ts + 1  # sample ts is simulated again with the locks open; its u stays the one that
+        # opened them
     _collect(data, warnings)
     trace = backend._trace(canon, sens, q_target, n, walk_start, copy=True)
     trace.warnings.update(warnings)
@@ -286,7 +326,8 @@ def simulate_detaching(backend: MujocoBackend, q_target: NDArray[np.float64], wa
         _mask_lost(backend, trace, sens[0:n * k:k], lost)
         trace.lost = lost
         trace.detached = tuple((dt.name, dt.time_s) for dt in detachments)
-    return DetachingRun(trace, detachments, models, starts, native, backend.initial_state.copy())
+    return DetachingRun(trace, detachments, [g.model for g in segments], [g.start for g in segments],
+                        [g.native for g in segments], backend.initial_state.copy())
 
 
 def _collect(data: mujoco.MjData, warnings: dict[str, int]) -> None:

@@ -35,9 +35,10 @@ from numpy.typing import NDArray
 from pybullet_utils.bullet_client import BulletClient
 
 from modgait.core.atomic import atomic_write_text
+from modgait.core.errors import UserError
 from modgait.robot.multibody import MultiBody
 from modgait.sim.base import Backend, Consumer, SimSettings
-from modgait.sim.mjcf import foot_friction, front_foot_x
+from modgait.sim.mjcf import compliant, foot_friction, front_foot_x
 from modgait.sim.trace import Trace, nan_trace
 from modgait.sim.urdf import foot_link_name, to_urdf
 from modgait.sim.world import Heightfield, World
@@ -485,6 +486,10 @@ class PybulletBackend(Backend):
 
     def __init__(self, robot: MultiBody, terrain: TerrainConfig, settings: SimSettings,
                  q_stand: NDArray[np.float64], world: World | None = None) -> None:
+        soft = [j.name for j in robot.joints if compliant(j.connector)]
+        if soft:  # the URDF's joints are rigid: a compliant lock would be silently welded
+            raise UserError(f"--engine pybullet: the lock of {soft[0]} is compliant (stiffness or backlash in its "
+                            "connector spec), which only the MuJoCo backend simulates; use --engine mujoco")
         super().__init__(robot, terrain, settings, q_stand, world)
         self.urdf = to_urdf(self.robot)
         self._idle: list[PybulletSim] = []

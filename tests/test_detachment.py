@@ -1,0 +1,331 @@
+"""Locks in the engine (docs/connectors.md): locks that open in the simulation (sim/detach.py) and compliant locks
+(sim/mjcf.py), on the presets and a robot with a roll joint."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from modgait.core.errors import UserError
+from modgait.problem.config import ProblemConfig
+from modgait.problem.evaluator import Evaluator, evaluate_single
+from modgait.robot.connector import connector_utilisation, first_exceedance
+from modgait.sim import mjcf
+from modgait.sim.detach import simulate_detaching
+from modgait.sim.trace import Trace
+
+PRESETS = Path(__file__).parents[1] / "src" / "modgait" / "robot" / "presets"
+TRACE_ARRAYS = [f.name for f in dataclasses.fields(Trace) if f.name not in ("dt", "walk_start", "status", "message",
+                                                                            "warnings", "lost", "detached")]
+SHORT = {"max_walk_s": 3.0}  # a shorter window where the whole gait is not needed
+
+
+def robot_file(tmp_path: Path, preset: str, tables: str = "", leg_connector: dict[str, str] | None = None,
+               name: str = "robot") -> str:
+    """The preset's robot TOML with connector override tables appended and `connector = {...}` on named legs."""
+    text = (PRESETS / f"{preset}.toml").read_text()
+    for leg, table in (leg_connector or {}).items():
+        text = text.replace(f'name = "{leg}"\n', f'name = "{leg}"\nconnector = {{ {table} }}\n')
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text + "\n" + tables)
+    return str(path)
+
+
+def problem(robot: str, gait: str, **sim: float) -> ProblemConfig:
+    """A flat-ground problem of `robot` with the given simulation settings."""
+    return ProblemConfig.model_validate({"robot": robot, "gait": {"pattern": gait}, "sim": sim})
+
+
+def run(ev: Evaluator, x: np.ndarray | None = None, detach: bool = False):
+    """Evaluation of x (default: mid-range) with its trace, rigid locks or simulated detachment."""
+    plan = ev.plan(ev.default_x() if x is None else x)
+    return ev.run_targets(plan.q_target, plan.schedule.walk_start, plan.timing.period_s, plan.clamped,
+                          keep_trace=True, startup_start=plan.schedule.n_settle, simulate_detachment=detach), plan
+
+
+# ------------------------------------------------------------------------------------------------ detachment
+@pytest.mark.parametrize(("robot", "gait"), [("quadruped", "trot"), ("hexapod", "tripod")])
+def test_default_locks_do_not_open_and_nothing_changes(robot: str, gait: str) -> None:
+    """The catalogue's locks hold on the mid-range gait; with none open the detaching simulation is the rollout."""
+    ev = Evaluator(problem(robot, gait))
+    plan = ev.plan(ev.default_x())
+    ref = ev.backend.simulate([plan.q_target], [plan.schedule.walk_start], 1)[0]
+    got = simulate_detaching(ev.backend, plan.q_target, plan.schedule.walk_start, plan.schedule.n_settle)
+    assert got.detachments == [] and got.trace.lost is None and got.trace.detached == ()
+    for name in TRACE_ARRAYS:
+        assert np.array_equal(getattr(got.trace, name), getattr(ref, name)), name
+    u = connector_utilisation(ref.joint_force, ref.joint_moment, ev.robot.connector_axes(),
+                              ev.robot.connector_specs(), ref.dt)[plan.schedule.n_settle:].max()
+    assert u == pytest.approx({"quadruped": 0.6873, "hexapod": 0.8867}[robot], abs=1e-4)  # below 1: no opening
+
+
+def test_a_weak_leg_drops_off_and_the_hexapod_falls(tmp_path: Path) -> None:
+    """Leg 3's locks hold 0.1 N m of bending: all three open at the start of the motion, the leg's modules fall to
+    the ground, its foot is no foot of the robot any more and the five-legged hexapod falls; rigid, it walks."""
+    import mujoco
+
+    cfg = problem(robot_file(tmp_path, "hexapod", leg_connector={"middle_left": "bending_nm = 0.1"}), "tripod",
+                  **SHORT)
+    rigid = evaluate_single(cfg)
+    assert not rigid["fell"] and rigid["success"] and "detached_connectors" not in rigid
+    out = evaluate_single(cfg, simulate_detachment=True)
+    assert out["detached_connectors"] == [{"name": n, "time_s": 0.5} for n in ("leg3_yaw", "leg3_hip", "leg3_knee")]
+    assert out["fell"] and not out["success"] and out["status"] == "ok"
+    ev = Evaluator(cfg)
+    plan = ev.plan(ev.default_x())
+    start = plan.schedule.n_settle  # 0.5 s settle: the first sample a lock may open at
+    got = simulate_detaching(ev.backend, plan.q_target, plan.schedule.walk_start, start)
+    tr = got.trace
+    assert ev.score_plan(tr, plan).to_dict() == {k: v for k, v in out.items() if k in ev.score_plan(tr, plan).to_dict()}
+    assert tr.lost is not None and not tr.lost[:start].any() and tr.lost[start:, 6:9].all()
+    assert not tr.lost[:, :6].any() and not tr.lost[:, 9:].any()
+    assert tr.foot_contact[:start, 2].any() and not tr.foot_contact[start:, 2].any()  # not the robot's foot
+    assert abs(tr.foot_pos[-1, 2, 2] - 0.02) < 0.005  # ... though the lost foot (radius 2 cm) lies on the ground
+    assert np.all(tr.joint_force[start:, 6:9] == 0) and np.all(tr.tau_demand[start:, 6:9] == 0)
+    # the robot's centre of mass is the attached modules' (the lost ones are no longer in the base's subtree)
+    k = ev.cfg.sim.substeps
+    i, state = got.state_after((tr.n_steps - 1) * k - 1)  # the state the last sample's sensors were read from
+    m = got.models[i]
+    d = mujoco.MjData(m)
+    mujoco.mj_setState(m, d, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    mujoco.mj_forward(m, d)
+    attached = [b for b in range(m.nbody) if m.body_rootid[b] == m.body("base").id]
+    com = (m.body_mass[attached, None] * d.xipos[attached]).sum(0) / m.body_mass[attached].sum()
+    np.testing.assert_allclose(tr.com[-1], com, atol=1e-12)
+    assert {m.body(b).name for b in range(m.nbody) if m.body_rootid[b] == b} == {
+        "world", "terrain", "base", "leg3_yaw", "leg3_hip", "leg3_knee"}
+
+
+def test_post_hoc_detach_time_is_the_simulated_opening(tmp_path: Path) -> None:
+    """On the 10 of 14 random gaits whose locks (10 N m of bending) open -- in the start-up and the walk, 0.56 to
+    2.88 s, legs 3, 4 and 5 -- the first lock the detaching simulation opens and when are those of the post-hoc
+    check of the rigid simulation: the physics are the same until it opens."""
+    table = "".join(f"[connectors.{m}]\nbending_nm = 10.0\n" for m in ("cybergear_twister", "cybergear_pivot"))
+    cfg = problem(robot_file(tmp_path, "hexapod", table), "tripod", max_walk_s=1.0)  # they open in the start-up
+    ev = Evaluator(cfg)
+    rng = np.random.default_rng(5)
+    xs = ev.lower + rng.random((14, ev.n_var)) * (ev.upper - ev.lower)
+    rigid = ev.evaluate(xs, keep_traces=True)
+    dwell = ev.robot.joints[0].connector.dwell_s
+    specs, axes = ev.robot.connector_specs(), ev.robot.connector_axes()
+    checked = 0
+    for x, e in zip(xs, rigid, strict=True):
+        assert e.trace is not None and e.plan is not None
+        start = e.plan.schedule.n_settle
+        u = connector_utilisation(e.trace.joint_force, e.trace.joint_moment, axes, specs, e.trace.dt)
+        k = first_exceedance(u, start)
+        if k is None:
+            continue
+        sim, _ = run(ev, x, detach=True)
+        assert sim.detached, "the post-hoc check says a lock opens; the simulation must open one"
+        first = sim.detached[0]
+        assert abs(first["time_s"] - k * e.trace.dt) <= dwell  # the issue's bound ...
+        assert first["time_s"] == k * e.trace.dt  # ... and in fact the same sample
+        assert first["name"] == ev.robot.joints[int(np.argmax(u[k]))].name
+        checked += 1
+    assert checked == 10
+
+
+def test_going_back_to_the_opening_is_exact(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The engine steps a chunk ahead and goes back to the sample a lock opened at: the same run as checking every
+    sample before stepping on (a chunk of one control step), bit for bit, over two openings 2 s apart."""
+    from modgait.sim import detach
+
+    cfg = problem(robot_file(tmp_path, "hexapod", "[connectors.cybergear_twister]\nbending_nm = 8.0\n"), "tripod",
+                  max_walk_s=1.0)
+    ev = Evaluator(cfg)
+    plan = ev.plan(ev.default_x())
+    args = (ev.backend, plan.q_target, plan.schedule.walk_start, plan.schedule.n_settle)
+    chunked = simulate_detaching(*args)
+    monkeypatch.setattr(detach, "CHUNK_S", cfg.sim.dt)
+    stepwise = simulate_detaching(*args)
+    assert [(d.name, d.step) for d in chunked.detachments] == [(d.name, d.step) for d in stepwise.detachments] == [
+        ("leg3_yaw", 168), ("leg4_yaw", 648)]
+    for name in [*TRACE_ARRAYS, "lost"]:
+        assert np.array_equal(getattr(chunked.trace, name), getattr(stepwise.trace, name)), name
+    assert chunked.starts == stepwise.starts == [0, 168, 648]
+
+
+def test_simulated_detachment_is_mujoco_only() -> None:
+    with pytest.raises(UserError, match="--simulate-detachment: the locks open in MuJoCo only"):
+        evaluate_single(ProblemConfig.model_validate({"engine": "pybullet"}), simulate_detachment=True)
+
+
+# ------------------------------------------------------------------------------------------------ compliance
+def _metrics(cfg: ProblemConfig) -> dict[str, float]:
+    m = Evaluator(cfg).evaluate(Evaluator(cfg).default_x()[None])[0].metrics
+    return {"speed": m.speed, "stability": m.stability, "load": m.load, "peak_load": m.peak_load,
+            "max_torque_nm": m.max_torque_nm, "fell": float(m.fell)}
+
+
+def test_a_stiff_lock_reproduces_the_rigid_robot(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Bending stiffness 1e7 N m/rad on every lock of the hexapod, mid-range gait: against the rigid robot on the
+    compliant models' integrator within 0.4 % (the coupling itself); against the default model the integrator's
+    share (docs/connectors.md) -- the numbers measured here, each tested to a fifth of itself."""
+    table = "".join(f"[connectors.{m}]\nstiffness_bending_nm_per_rad = 1e7\n\n"
+                    for m in ("cybergear_twister", "cybergear_pivot"))
+    stiff = _metrics(problem(robot_file(tmp_path, "hexapod", table), "tripod"))
+    default = _metrics(problem("hexapod", "tripod"))
+    fast = mjcf.CONTACT_MODELS["fast"]
+    monkeypatch.setitem(mjcf.CONTACT_MODELS, "fast", dataclasses.replace(fast, integrator=mjcf.COMPLIANT_INTEGRATOR))
+    same_integrator = _metrics(problem("hexapod", "tripod"))
+    for key, (own, integ) in {"speed": (-1.0e-4, -2.2e-3), "stability": (-1.7e-3, -9.3e-3), "load": (2.7e-3, 8.9e-3),
+                              "peak_load": (1.2e-3, -1.6e-2), "max_torque_nm": (3.1e-3, -4.8e-2)}.items():
+        rel_own = stiff[key] / same_integrator[key] - 1
+        rel_default = stiff[key] / default[key] - 1
+        assert abs(rel_own) < 4e-3, (key, rel_own)
+        assert rel_own == pytest.approx(own, abs=max(abs(own) / 5, 2e-4)), (key, rel_own)
+        assert rel_default == pytest.approx(integ, abs=abs(integ) / 5), (key, rel_default)
+    assert stiff["fell"] == default["fell"] == 0.0
+
+
+def test_a_soft_lock_changes_the_load(tmp_path: Path) -> None:
+    """100 N m/rad bending stiffness: the leg sags and springs, the p99 load rises 4.0 % over the stiff lock's and
+    stability 5.5 %; at 30 N m/rad the hexapod falls."""
+    def locks(k: float) -> dict[str, float]:
+        table = "".join(f"[connectors.{m}]\nstiffness_bending_nm_per_rad = {k:g}\n\n"
+                        for m in ("cybergear_twister", "cybergear_pivot"))
+        return _metrics(problem(robot_file(tmp_path, "hexapod", table, name=f"k{k:g}"), "tripod"))
+
+    stiff, soft, softer = locks(1e7), locks(100.0), locks(30.0)
+    assert soft["peak_load"] / stiff["peak_load"] - 1 == pytest.approx(0.0399, abs=0.004)
+    assert soft["stability"] / stiff["stability"] - 1 == pytest.approx(0.0553, abs=0.005)
+    assert not soft["fell"] and softer["fell"]
+
+
+LOCKS = [{"stiffness_bending_nm_per_rad": 10.0}, {"stiffness_bending_nm_per_rad": 1e3},
+         {"stiffness_bending_nm_per_rad": 1e7, "stiffness_axial_n_per_m": 1e10},
+         {"stiffness_axial_n_per_m": 1e3}, {"stiffness_bending_nm_per_rad": 100.0, "backlash_rad": 0.2},
+         {"backlash_rad": 0.01}]
+
+
+@pytest.mark.parametrize(("robot", "gait"), [("quadruped", "trot"), ("hexapod", "tripod")])
+def test_compliant_step_stays_stable(tmp_path: Path, robot: str, gait: str) -> None:
+    """Every kind of compliant lock, from 10 N m/rad to the largest stiffness allowed, on the catalogue's modules at
+    the default time step: no divergence, no engine warning (the springs are implicit in MuJoCo's discrete
+    integrator)."""
+    for i, fields in enumerate(LOCKS):
+        body = "".join(f"{k} = {v:g}\n" for k, v in fields.items())
+        table = "".join(f"[connectors.{m}]\n{body}\n" for m in ("cybergear_twister", "cybergear_pivot"))
+        ev = Evaluator(problem(robot_file(tmp_path, robot, table, name=f"r{i}"), gait, **SHORT))
+        assert f'integrator="{mjcf.COMPLIANT_INTEGRATOR}"' in ev.backend.export_model()
+        m = ev.evaluate(ev.default_x()[None])[0].metrics
+        assert m.status == "ok" and not m.engine_warnings, (fields, m.status, m.message, m.engine_warnings)
+        assert np.isfinite([m.speed, m.stability, m.load, m.max_torque_nm]).all()
+
+
+def test_compliant_lock_springs_have_the_spec_units(tmp_path: Path) -> None:
+    """The engine model's springs are the spec's numbers: N m/rad on the bending hinges (beyond the play), N/m on
+    the axial slide, damping LOCK_DAMPING_S x stiffness; the model is the default one without compliance."""
+    import mujoco
+
+    table = ("[connectors.cybergear_pivot]\nstiffness_bending_nm_per_rad = 250.0\nstiffness_axial_n_per_m = 4e5\n"
+             "backlash_rad = 0.01\n")
+    ev = Evaluator(problem(robot_file(tmp_path, "quadruped", table), "trot"))
+    m = ev.backend.model
+    t = m.tendon("leg1_knee_bend_u_spring").id
+    assert m.tendon_stiffness[t] == 250.0 and m.tendon_damping[t] == pytest.approx(250.0 * mjcf.LOCK_DAMPING_S)
+    assert list(m.tendon_lengthspring[t]) == [-0.01, 0.01]
+    a = m.joint("leg1_knee_axial").id
+    assert m.jnt_stiffness[a] == 4e5 and m.dof_damping[m.jnt_dofadr[a]] == pytest.approx(4e5 * mjcf.LOCK_DAMPING_S)
+    assert "leg1_yaw_bend_u" not in [m.joint(i).name for i in range(m.njnt)]  # the twister's lock stays rigid
+    d = mujoco.MjData(m)
+    d.qpos[m.jnt_qposadr[m.joint("leg1_knee_bend_u").id]] = 0.03  # 0.02 rad beyond the play
+    mujoco.mj_forward(m, d)
+    assert d.qfrc_spring[m.jnt_dofadr[m.joint("leg1_knee_bend_u").id]] == pytest.approx(-250.0 * 0.02)
+    rigid = Evaluator(problem("quadruped", "trot")).backend.export_model()
+    assert "tendon" not in rigid and "implicitfast" in rigid
+
+
+def test_pybullet_refuses_a_compliant_lock(tmp_path: Path) -> None:
+    cfg = ProblemConfig.model_validate({"engine": "pybullet", "robot": robot_file(
+        tmp_path, "quadruped", "[connectors.cybergear_pivot]\nstiffness_bending_nm_per_rad = 300.0\n"),
+        "gait": {"pattern": "trot"}})
+    with pytest.raises(UserError, match="--engine pybullet: the lock of leg1_hip is compliant"):
+        _ = Evaluator(cfg).backend
+
+
+# ------------------------------------------------------------------------------------------------ other robots
+ROLL_ROBOT = """
+name = "quad_roll"
+body = "body_quad"
+[stance]
+foot_reach_m = 0.25
+height_m = 0.2
+[[legs]]
+name = "front"
+mount_xyz_m = [0.15, 0.12, 0.0]
+mount_yaw_deg = 45.0
+mirror = true
+chain = ["cybergear_twister", "link_60", "cybergear_roller", "link_60", "cybergear_pivot", "link_250",
+         "cybergear_pivot", "link_300", "foot_rubber"]
+{front}
+[[legs]]
+name = "rear"
+mount_xyz_m = [-0.15, 0.12, 0.0]
+mount_yaw_deg = 135.0
+mirror = true
+chain = ["cybergear_twister", "link_60", "cybergear_pivot", "link_250", "cybergear_pivot", "link_300", "foot_rubber"]
+{tables}
+"""
+
+
+def test_a_robot_with_a_roll_joint(tmp_path: Path) -> None:
+    """A quadruped whose front legs have a roller: its locks hold on the mid-range gait, a weak roller lock opens and
+    takes the rest of its leg, and a compliant roller lock (its bending axes across the roll axis) runs."""
+    def robot(front: str = "", tables: str = "", name: str = "r") -> str:
+        path = tmp_path / f"{name}.toml"
+        path.write_text(ROLL_ROBOT.format(front=front, tables=tables))
+        return str(path)
+
+    ev = Evaluator(problem(robot(), "trot", **SHORT))
+    assert [j.role for j in ev.robot.joints[:4]] == ["yaw", "roll", "hip", "knee"]
+    e, _ = run(ev, detach=True)
+    assert e.detached == [] and e.metrics.status == "ok"
+    weak = Evaluator(problem(robot(tables="[connectors.cybergear_roller]\ntorsion_nm = 0.05\n", name="w"), "trot",
+                             **SHORT))
+    e, plan = run(weak, detach=True)
+    assert e.detached and {d["name"] for d in e.detached} <= {"leg1_roll", "leg2_roll"}
+    assert e.trace is not None and e.trace.lost is not None
+    roll = weak.robot.joint_names().index(e.detached[0]["name"])
+    assert e.trace.lost[-1, roll:roll + 3].all()  # the roller and the two pitch joints beyond it
+    soft = Evaluator(problem(robot(tables="[connectors.cybergear_roller]\nstiffness_bending_nm_per_rad = 200.0\n"
+                                          "backlash_rad = 0.005\n", name="s"), "trot", **SHORT))
+    m = soft.evaluate(soft.default_x()[None])[0].metrics
+    assert m.status == "ok" and not m.engine_warnings
+
+
+# ------------------------------------------------------------------------------------------------ video
+def test_render_shows_the_leg_dropping_off(tmp_path: Path) -> None:
+    """`render --simulate-detachment`: the frames after the opening are drawn from the model with the leg cut
+    loose, so they differ more and more from the rigid video's; the summary lists the locks and scores the
+    detaching run."""
+    import imageio.v2 as iio
+    import mujoco
+
+    from modgait.solution.render import render_solution
+    from modgait.solution.source import SolutionSource
+
+    if mujoco.GLContext.__module__ not in ("mujoco.egl", "mujoco.osmesa"):
+        pytest.skip(f"mujoco was imported with {mujoco.GLContext.__module__} before modgait.sim chose a headless GL")
+    cfg = problem(robot_file(tmp_path, "hexapod", leg_connector={"middle_left": "bending_nm = 0.1"}), "tripod",
+                  settle_s=0.2, startup_hold_s=0.1, max_walk_s=1.0)
+    ev = Evaluator(cfg)
+    src = SolutionSource(cfg, ev.default_x(), None, {"kind": "options"})
+    frames = {}
+    for detach in (False, True):
+        out = tmp_path / f"{detach}.gif"
+        res = render_solution(src, out, 1.5, fps=4, size="96x72", overlay=False, simulate_detachment=detach)
+        with iio.get_reader(str(out)) as reader:
+            frames[detach] = np.stack([np.asarray(f)[..., :3] for f in reader]).astype(int)
+        if detach:
+            assert [d["name"] for d in res["detached_connectors"]] == ["leg3_yaw", "leg3_hip", "leg3_knee"]
+            assert res["metrics"]["fell"]
+    assert frames[True].shape == frames[False].shape == (6, 72, 96, 3)
+    diff = np.abs(frames[True] - frames[False]).mean(axis=(1, 2, 3))
+    # frame 0 is the same robot (only the camera, which tracks the smoothed centre of mass, differs a little); by
+    # the end the leg lies on the ground and the robot has fallen: 2.6 against 15.4 here
+    assert diff[-1] > 4 * diff[0] and diff[-1] > 10.0, diff
