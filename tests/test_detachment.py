@@ -149,6 +149,37 @@ def test_going_back_to_the_opening_is_exact(tmp_path: Path, monkeypatch: pytest.
     assert chunked.starts == stepwise.starts == [0, 168, 648]
 
 
+def test_an_opening_keeps_every_body_where_it_is_and_as_it_moves() -> None:
+    """Cutting two modules loose mid-gait (a hip with the knee beyond it, another leg's knee): every body of the
+    new model has the pose and the 6D velocity it had (no jump, no jolt), the robot's and the lost ones'."""
+    import mujoco
+
+    from modgait.sim.detach import _enter, _Variant, variant_xml
+
+    ev = Evaluator(problem("hexapod", "tripod"))
+    plan = ev.plan(ev.default_x())
+    m0 = ev.backend.model
+    d0 = mujoco.MjData(m0)
+    mujoco.mj_setState(m0, d0, ev.backend.initial_state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    for t in range(1300):  # into the walk
+        d0.ctrl[:] = plan.q_target[t]
+        mujoco.mj_step(m0, d0)
+    xml, removed = variant_xml(ev.backend.xml, ["leg1_hip", "leg4_knee"])
+    assert removed == ["leg1_hip", "leg4_knee"]  # the joints of the bodies cut loose
+    var = _Variant(ev.backend, mujoco.MjModel.from_xml_string(xml))
+    _enter(m0, d0, var)
+    mujoco.mj_forward(var.model, var.data)
+    assert var.model.nu == m0.nu - 2 and var.model.nv == m0.nv - 2 + 12
+    for b in range(1, m0.nbody):
+        name = m0.body(b).name
+        v0, v1 = np.zeros(6), np.zeros(6)
+        mujoco.mj_objectVelocity(m0, d0, mujoco.mjtObj.mjOBJ_XBODY, b, v0, 0)
+        mujoco.mj_objectVelocity(var.model, var.data, mujoco.mjtObj.mjOBJ_XBODY, var.model.body(name).id, v1, 0)
+        np.testing.assert_allclose(var.data.xpos[var.model.body(name).id], d0.xpos[b], atol=1e-12, err_msg=name)
+        np.testing.assert_allclose(var.data.xquat[var.model.body(name).id], d0.xquat[b], atol=1e-12, err_msg=name)
+        np.testing.assert_allclose(v1, v0, atol=1e-12, err_msg=name)
+
+
 def test_simulated_detachment_is_mujoco_only() -> None:
     with pytest.raises(UserError, match="--simulate-detachment: the locks open in MuJoCo only"):
         evaluate_single(ProblemConfig.model_validate({"engine": "pybullet"}), simulate_detachment=True)

@@ -1,12 +1,13 @@
-"""Locks that open in the simulation (`--simulate-detachment`): MuJoCo stepped with the dwell filter online.
+"""Locks that open in the simulation (`--simulate-detachment`): MuJoCo stepped with the locks checked as it goes.
 
-The gait runs on the backend's own model, step for step as its rollout (bit-identical), and after the forward
-pass of every control step the connectors' wrenches give their utilisation u (`robot.connector`) and the online
-dwell filter its filtered value. When a connector's filtered u exceeds 1 (from the start of the commanded motion
-on), its lock opens: the simulation goes on from that same state on a model in which the module after the lock
-(the joint's body and everything beyond it) is a free body of the world, no longer part of the robot's tree.
-So until the first lock opens the physics are the default model's, and the post-hoc `detach_time_s` of the
-normal simulation is the simulated opening time. docs/connectors.md ("Detachment in the engine").
+The gait runs on the backend's own model, step for step as its rollout (bit-identical). The engine steps a chunk
+ahead; the chunk's samples give each connector's utilisation u from its wrench and the dwell-filtered u
+(`robot.connector`); at the first sample whose filtered u exceeds 1 (from the start of the commanded motion on)
+the simulation goes back to the state before that sample and goes on with the lock open: on a model in which
+the module after the lock (the joint's body and everything beyond it) is a free body of the world, no longer
+part of the robot's tree, every body keeping its pose and velocity. So until the first lock opens the physics
+are the default model's, and the post-hoc `detach_time_s` of the rigid simulation is the simulated opening
+time. docs/connectors.md ("In the engine").
 
 After an opening, the lost modules are not the robot's: the robot's centre of mass, its body contact and the
 foot contacts are those of the modules still attached (the lost leg is no foot), the lost joints' wrenches and
@@ -136,11 +137,10 @@ def _index_map(src: dict[str, tuple[int, int, int, int]], dst: dict[str, tuple[i
 class _Variant:
     """A model with some locks open, and how its joints and actuators map onto the backend's model."""
 
-    def __init__(self, backend: MujocoBackend, model: mujoco.MjModel, removed: set[str]) -> None:
+    def __init__(self, backend: MujocoBackend, model: mujoco.MjModel) -> None:
         base = backend.model
         self.model = model
         self.data = mujoco.MjData(model)
-        self.removed = removed
         slices = _joint_slices(model)
         self.q_src, self.q_dst, self.v_src, self.v_dst = _index_map(slices, _joint_slices(base))  # to the base
         self.free = [(name, model.body(name[: -len("_detached")]).id) for name in slices if name.endswith("_detached")]
@@ -170,12 +170,13 @@ def _enter(src_model: mujoco.MjModel, src: mujoco.MjData, var: _Variant) -> None
         d.qpos[qa:qa + 3] = src.xpos[b0]
         d.qpos[qa + 3:qa + 7] = src.xquat[b0]
         world, local = np.zeros(6), np.zeros(6)
-        mujoco.mj_objectVelocity(src_model, src, mujoco.mjtObj.mjOBJ_BODY, b0, world, 0)
-        mujoco.mj_objectVelocity(src_model, src, mujoco.mjtObj.mjOBJ_BODY, b0, local, 1)
-        d.qvel[va:va + 3] = world[3:]  # a free joint's velocity: linear in the world frame, angular in the body's
+        # a free joint's velocity: its frame origin's, linear in the world axes and angular in the body's
+        # (mjOBJ_XBODY: about the body frame; mjOBJ_BODY would be about its centre of mass)
+        mujoco.mj_objectVelocity(src_model, src, mujoco.mjtObj.mjOBJ_XBODY, b0, world, 0)
+        mujoco.mj_objectVelocity(src_model, src, mujoco.mjtObj.mjOBJ_XBODY, b0, local, 1)
+        d.qvel[va:va + 3] = world[3:]
         d.qvel[va + 3:va + 6] = local[:3]
         d.qacc_warmstart[va:va + 6] = 0.0
-    d.ctrl[:] = src.ctrl[var.actuators] if src_model.nu == m.nu else 0.0
 
 
 def _subtree_joints(backend: MujocoBackend, j: int) -> list[int]:
@@ -307,11 +308,10 @@ def simulate_detaching(backend: MujocoBackend, q_target: NDArray[np.float64], wa
                 if not lost_now[jj]:
                     lost_now[jj] = True
                     held[jj] = q_target[ts, jj]
-        xml, removed = variant_xml(backend.xml, opened)
-        vm = mujoco.MjModel.from_xml_string(xml)
+        vm = mujoco.MjModel.from_xml_string(variant_xml(backend.xml, opened)[0])
         if backend.heightfield is not None:
             vm.hfield_data[:] = hfield_data(backend.heightfield)
-        new = _Variant(backend, vm, set(removed))
+        new = _Variant(backend, vm)
         _enter(seg.model, data, new)
         seg.native, seg.warm = seg.native[:row0 - seg.start], seg.warm[:row0 - seg.start]
         seg = _segment(vm, new, row0, n * k)
