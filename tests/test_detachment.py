@@ -280,51 +280,30 @@ def test_pybullet_refuses_a_compliant_lock(tmp_path: Path) -> None:
 
 
 # ------------------------------------------------------------------------------------------------ other robots
-ROLL_ROBOT = """
-name = "quad_roll"
-body = "body_quad"
-[stance]
-foot_reach_m = 0.25
-height_m = 0.2
-[[legs]]
-name = "front"
-mount_xyz_m = [0.15, 0.12, 0.0]
-mount_yaw_deg = 45.0
-mirror = true
-chain = ["cybergear_twister", "link_60", "cybergear_roller", "link_60", "cybergear_pivot", "link_250",
-         "cybergear_pivot", "link_300", "foot_rubber"]
-{front}
-[[legs]]
-name = "rear"
-mount_xyz_m = [-0.15, 0.12, 0.0]
-mount_yaw_deg = 135.0
-mirror = true
-chain = ["cybergear_twister", "link_60", "cybergear_pivot", "link_250", "cybergear_pivot", "link_300", "foot_rubber"]
-{tables}
-"""
+FOUR_JOINT = Path(__file__).parents[1] / "examples" / "four_joint_quadruped.toml"  # twister, roller, two pivots
 
 
 def test_a_robot_with_a_roll_joint(tmp_path: Path) -> None:
-    """A quadruped whose front legs have a roller: its locks hold on the mid-range gait, a weak roller lock opens and
-    takes the rest of its leg, and a compliant roller lock (its bending axes across the roll axis) runs."""
-    def robot(front: str = "", tables: str = "", name: str = "r") -> str:
+    """examples/four_joint_quadruped.toml (a roller in every leg): its locks hold on the mid-range gait, a weak
+    roller lock opens and takes the rest of its leg, and a compliant roller lock (bending across the roll axis,
+    with play) runs."""
+    def robot(tables: str = "", name: str = "r") -> str:
         path = tmp_path / f"{name}.toml"
-        path.write_text(ROLL_ROBOT.format(front=front, tables=tables))
+        path.write_text(FOUR_JOINT.read_text() + "\n" + tables)
         return str(path)
 
     ev = Evaluator(problem(robot(), "trot", **SHORT))
     assert [j.role for j in ev.robot.joints[:4]] == ["yaw", "roll", "hip", "knee"]
     e, _ = run(ev, detach=True)
     assert e.detached == [] and e.metrics.status == "ok"
-    weak = Evaluator(problem(robot(tables="[connectors.cybergear_roller]\ntorsion_nm = 0.05\n", name="w"), "trot",
-                             **SHORT))
-    e, plan = run(weak, detach=True)
-    assert e.detached and {d["name"] for d in e.detached} <= {"leg1_roll", "leg2_roll"}
+    weak = Evaluator(problem(robot("[connectors.cybergear_roller]\ntorsion_nm = 0.05\n", "w"), "trot", **SHORT))
+    e, _ = run(weak, detach=True)
+    assert e.detached and {d["name"] for d in e.detached} <= {f"leg{i}_roll" for i in range(1, 5)}
     assert e.trace is not None and e.trace.lost is not None
     roll = weak.robot.joint_names().index(e.detached[0]["name"])
     assert e.trace.lost[-1, roll:roll + 3].all()  # the roller and the two pitch joints beyond it
-    soft = Evaluator(problem(robot(tables="[connectors.cybergear_roller]\nstiffness_bending_nm_per_rad = 200.0\n"
-                                          "backlash_rad = 0.005\n", name="s"), "trot", **SHORT))
+    soft = Evaluator(problem(robot("[connectors.cybergear_roller]\nstiffness_bending_nm_per_rad = 200.0\n"
+                                   "backlash_rad = 0.005\n", "s"), "trot", **SHORT))
     m = soft.evaluate(soft.default_x()[None])[0].metrics
     assert m.status == "ok" and not m.engine_warnings
 
