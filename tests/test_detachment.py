@@ -149,12 +149,13 @@ def test_going_back_to_the_opening_is_exact(tmp_path: Path, monkeypatch: pytest.
     assert chunked.starts == stepwise.starts == [0, 168, 648]
 
 
-def test_an_opening_keeps_every_body_where_it_is_and_as_it_moves() -> None:
-    """Cutting two modules loose mid-gait (a hip with the knee beyond it, another leg's knee): every body of the
-    new model has the pose and the 6D velocity it had (no jump, no jolt), the robot's and the lost ones'."""
+def test_an_opening_keeps_the_robot_as_it_was_and_the_lost_modules_momentum() -> None:
+    """Cutting two modules loose mid-gait (a hip with the knee beyond it, another leg's knee): every body keeps its
+    pose; the robot's bodies keep their 6D velocity; each lost module becomes one rigid body with the linear and
+    angular momentum it had (its joints locked, nothing else changed)."""
     import mujoco
 
-    from modgait.sim.detach import _enter, _Variant, variant_xml
+    from modgait.sim.detach import _enter, _Variant, relative_poses, variant_xml
 
     ev = Evaluator(problem("hexapod", "tripod"))
     plan = ev.plan(ev.default_x())
@@ -164,20 +165,34 @@ def test_an_opening_keeps_every_body_where_it_is_and_as_it_moves() -> None:
     for t in range(1300):  # into the walk
         d0.ctrl[:] = plan.q_target[t]
         mujoco.mj_step(m0, d0)
-    xml, removed = variant_xml(ev.backend.xml, ["leg1_hip", "leg4_knee"])
-    assert removed == ["leg1_hip", "leg4_knee"]  # the joints of the bodies cut loose
+    mujoco.mj_kinematics(m0, d0)
+    xml, removed = variant_xml(ev.backend.xml, ["leg1_hip", "leg4_knee"], ["leg1_hip", "leg4_knee"],
+                               relative_poses(m0, d0))
+    assert removed == ["leg1_hip", "leg1_knee", "leg4_knee"]  # every joint of the modules cut loose
     var = _Variant(ev.backend, mujoco.MjModel.from_xml_string(xml))
     _enter(m0, d0, var)
-    mujoco.mj_forward(var.model, var.data)
-    assert var.model.nu == m0.nu - 2 and var.model.nv == m0.nv - 2 + 12
+    m1, d1 = var.model, var.data
+    mujoco.mj_forward(m1, d1)
+    mujoco.mj_subtreeVel(m1, d1)
+    mujoco.mj_subtreeVel(m0, d0)
+    assert m1.nu == m0.nu - 3 and m1.nv == m0.nv - 3 + 12
+    lost = {"leg1_hip", "leg1_knee", "leg4_knee"}
     for b in range(1, m0.nbody):
         name = m0.body(b).name
-        v0, v1 = np.zeros(6), np.zeros(6)
-        mujoco.mj_objectVelocity(m0, d0, mujoco.mjtObj.mjOBJ_XBODY, b, v0, 0)
-        mujoco.mj_objectVelocity(var.model, var.data, mujoco.mjtObj.mjOBJ_XBODY, var.model.body(name).id, v1, 0)
-        np.testing.assert_allclose(var.data.xpos[var.model.body(name).id], d0.xpos[b], atol=1e-12, err_msg=name)
-        np.testing.assert_allclose(var.data.xquat[var.model.body(name).id], d0.xquat[b], atol=1e-12, err_msg=name)
-        np.testing.assert_allclose(v1, v0, atol=1e-12, err_msg=name)
+        b1 = m1.body(name).id
+        np.testing.assert_allclose(d1.xpos[b1], d0.xpos[b], atol=1e-12, err_msg=name)
+        np.testing.assert_allclose(d1.xquat[b1], d0.xquat[b], atol=1e-12, err_msg=name)
+        if name not in lost:
+            v0, v1 = np.zeros(6), np.zeros(6)
+            mujoco.mj_objectVelocity(m0, d0, mujoco.mjtObj.mjOBJ_XBODY, b, v0, 0)
+            mujoco.mj_objectVelocity(m1, d1, mujoco.mjtObj.mjOBJ_XBODY, b1, v1, 0)
+            np.testing.assert_allclose(v1, v0, atol=1e-12, err_msg=name)
+    for root in ("leg1_hip", "leg4_knee"):
+        b0, b1 = m0.body(root).id, m1.body(root).id
+        assert m1.body_rootid[b1] == b1  # a body of the world now
+        np.testing.assert_allclose(d1.subtree_com[b1], d0.subtree_com[b0], atol=1e-12)
+        np.testing.assert_allclose(d1.subtree_linvel[b1], d0.subtree_linvel[b0], atol=1e-12)
+        np.testing.assert_allclose(d1.subtree_angmom[b1], d0.subtree_angmom[b0], atol=1e-12)
 
 
 def test_simulated_detachment_is_mujoco_only() -> None:
@@ -306,6 +321,34 @@ def test_a_robot_with_a_roll_joint(tmp_path: Path) -> None:
                                    "backlash_rad = 0.005\n", "s"), "trot", **SHORT))
     m = soft.evaluate(soft.default_x()[None])[0].metrics
     assert m.status == "ok" and not m.engine_warnings
+
+
+LIZARD = Path(__file__).parents[1] / "examples" / "urdf" / "lizard_description"
+
+
+def test_a_robot_from_a_urdf(tmp_path: Path) -> None:
+    """examples/urdf's lizard with locks of 1 N m bending from its sidecar: the locks open one after another until
+    no leg is left, the robot lies on the ground and the simulation stays sound (each lost module one rigid
+    body: its light links, free and jointed, made MuJoCo reset); with compliant locks it walks."""
+    import shutil
+
+    def lizard(table: str, name: str) -> str:
+        pkg = tmp_path / name / "lizard_description"
+        shutil.copytree(LIZARD, pkg)
+        side = pkg / "urdf" / "lizard.modgait.toml"
+        side.write_text(side.read_text() + "\n[connector]\npull_out_n = 143.0\nshear_n = 286.0\ntorsion_nm = 12.0\n"
+                        + table)
+        return str(pkg / "urdf" / "lizard.urdf")
+
+    gait = "L=0.15,V=0.1,H=0.1,beta=0.55"
+    out = evaluate_single(problem(lizard("bending_nm = 1.0\n", "weak"), "trot", **SHORT), gait,
+                          simulate_detachment=True)
+    assert out["status"] == "ok" and out["fell"] and len(out["detached_connectors"]) == 9
+    assert {d["name"] for d in out["detached_connectors"]} >= {f"{leg}_hip_roll" for leg in ("fl", "fr", "hl", "hr")}
+    soft = evaluate_single(problem(lizard("bending_nm = 12.0\nstiffness_bending_nm_per_rad = 200.0\n"
+                                          "backlash_rad = 0.005\n", "soft"), "trot", **SHORT), gait,
+                           simulate_detachment=True)
+    assert soft["status"] == "ok" and not soft["fell"] and soft["detached_connectors"] == []
 
 
 # ------------------------------------------------------------------------------------------------ video

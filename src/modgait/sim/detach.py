@@ -4,19 +4,21 @@ The gait runs on the backend's own model, step for step as its rollout (bit-iden
 ahead; the chunk's samples give each connector's utilisation u from its wrench and the dwell-filtered u
 (`robot.connector`); at the first sample whose filtered u exceeds 1 (from the start of the commanded motion on)
 the simulation goes back to the state before that sample and goes on with the lock open: on a model in which
-the module after the lock (the joint's body and everything beyond it) is a free body of the world, no longer
-part of the robot's tree, every body keeping its pose and velocity. So until the first lock opens the physics
+the module after the lock (the joint's body and everything beyond it) is a free rigid body of the world, no
+longer part of the robot's tree, every body keeping its pose. So until the first lock opens the physics
 are the default model's, and the post-hoc `detach_time_s` of the rigid simulation is the simulated opening
 time. docs/connectors.md ("In the engine").
 
-After an opening, the lost modules are not the robot's: the robot's centre of mass, its body contact and the
-foot contacts are those of the modules still attached (the lost leg is no foot), the lost joints' wrenches and
-demanded torques are 0 and their servos hold the last targets they got. `Trace.lost` marks them per sample.
+A lost module is one rigid body from the opening on (its joints locked at their angles, its motion continued
+with the momentum it had). It is not the robot's: the robot's centre of mass, its body contact and the foot
+contacts are those of the modules still attached (the lost leg is no foot), the lost joints' wrenches and
+demanded torques are 0 and their angles stay as they were. `Trace.lost` marks them per sample.
 """
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import mujoco
@@ -74,27 +76,58 @@ class DetachingRun:
         return k, self.states[k][row - self.starts[k]]
 
 
-def variant_xml(xml: str, opened: list[str]) -> tuple[str, list[str]]:
-    """The MJCF `xml` with the bodies `opened` cut loose: each moved to the world with a free joint in place of its
-    own joints (and their actuators and lock springs removed). Returns the XML and the names of the joints removed.
+Pose = tuple[NDArray[np.float64], NDArray[np.float64]]  # position and quaternion (w x y z) in the parent's frame
+
+
+def variant_xml(xml: str, opened: Sequence[str], hinges: Sequence[str] = (),
+                poses: dict[str, Pose] | None = None) -> tuple[str, list[str]]:
+    """The MJCF `xml` with the bodies `opened` cut loose: each moved to the world as one rigid body with a free
+    joint (every joint in it removed), the joints `hinges` (an opened compliant lock's motor hinge, which stays
+    behind) removed too, and the actuators and lock springs of the removed joints. A body that loses its joints
+    but not its parent is fixed at its pose in `poses` (its parent's frame: where it was at the opening; without
+    it, where its joints' zero puts it). Returns the XML and the names of the joints removed.
     """
     root = ET.fromstring(xml)
     world = root.find("worldbody")
     assert world is not None
     parent = {c: p for p in root.iter() for c in p}
     removed: list[str] = []
+    locked: list[ET.Element] = []  # bodies that lost their joints and stay on their parent
+
+    def strip(body: ET.Element) -> None:
+        joints = body.findall("joint")
+        for j in joints:
+            removed.append(j.get("name", ""))
+            body.remove(j)
+
     for name in opened:
         el = world.find(f".//body[@name='{name}']")
         if el is None:
             raise ValueError(f"no body {name!r} in the model")
         parent[el].remove(el)
-        for j in el.findall("joint"):
-            removed.append(j.get("name", ""))
-            el.remove(j)
+        for body in el.iter("body"):
+            if body is not el and body.find("joint") is not None:
+                locked.append(body)
+            strip(body)
         el.insert(0, ET.Element("freejoint", name=f"{name}_detached"))
         el.set("pos", "0 0 0")
         el.set("quat", "1 0 0 0")
         world.append(el)
+    for name in hinges:
+        if name in removed:
+            continue
+        for body in world.iter("body"):
+            j = body.find(f"joint[@name='{name}']")
+            if j is not None:
+                body.remove(j)
+                removed.append(name)
+                if body.find("joint") is None:
+                    locked.append(body)
+    for body in locked:
+        pose = (poses or {}).get(body.get("name", ""))
+        if pose is not None:
+            body.set("pos", " ".join(f"{v:.17g}" for v in pose[0]))
+            body.set("quat", " ".join(f"{v:.17g}" for v in pose[1]))
     gone = set(removed)
     for section, key in (("actuator", "joint"), ("tendon", None)):
         sec = root.find(section)
@@ -108,6 +141,20 @@ def variant_xml(xml: str, opened: list[str]) -> tuple[str, list[str]]:
             root.remove(sec)
     ET.indent(root)
     return ET.tostring(root, encoding="unicode"), removed
+
+
+def relative_poses(m: mujoco.MjModel, d: mujoco.MjData) -> dict[str, Pose]:
+    """Every body's pose in its parent's frame (after mj_kinematics), by name."""
+    out: dict[str, Pose] = {}
+    for b in range(1, m.nbody):
+        p = int(m.body_parentid[b])
+        inv = np.empty(4)
+        mujoco.mju_negQuat(inv, d.xquat[p])
+        quat = np.empty(4)
+        mujoco.mju_mulQuat(quat, inv, d.xquat[b])
+        pos = d.xmat[p].reshape(3, 3).T @ (d.xpos[b] - d.xpos[p])
+        out[m.body(b).name] = (pos, quat)
+    return out
 
 
 def _joint_slices(m: mujoco.MjModel) -> dict[str, tuple[int, int, int, int]]:
@@ -151,31 +198,42 @@ class _Variant:
 
 
 def _enter(src_model: mujoco.MjModel, src: mujoco.MjData, var: _Variant) -> None:
-    """Set var.data to the physical state of `src`: shared joints copied, each newly free body placed and moving
-    as it does in `src` (so no body jumps), the solver's warm start carried where the joints match."""
+    """Set var.data to the physical state of `src`: shared joints copied (the robot's bodies keep their pose and
+    velocity), the solver's warm start carried where the joints match, each newly lost module a rigid body in
+    its pose moving with the linear and angular momentum it had (its joints locked: an inelastic lock of the
+    module's own motion, the only thing that changes)."""
     m, d = var.model, var.data
     mujoco.mj_resetData(m, d)
     mujoco.mj_forward(src_model, src)
+    mujoco.mj_subtreeVel(src_model, src)
     d.time = src.time
-    qs, qd, vs, vd = _index_map(_joint_slices(src_model), _joint_slices(m))
+    src_joints = _joint_slices(src_model)
+    qs, qd, vs, vd = _index_map(src_joints, _joint_slices(m))
     d.qpos[qd] = src.qpos[qs]
     d.qvel[vd] = src.qvel[vs]
     d.qacc_warmstart[vd] = src.qacc_warmstart[vs]
-    names = _joint_slices(src_model)
-    for jname, body in var.free:
-        if jname in names:
-            continue
-        qa, va = int(m.jnt_qposadr[m.joint(jname).id]), int(m.jnt_dofadr[m.joint(jname).id])
+    new = [(jname, body) for jname, body in var.free if jname not in src_joints]
+    for jname, body in new:
+        qa = int(m.jnt_qposadr[m.joint(jname).id])
         b0 = src_model.body(m.body(body).name).id
         d.qpos[qa:qa + 3] = src.xpos[b0]
         d.qpos[qa + 3:qa + 7] = src.xquat[b0]
-        world, local = np.zeros(6), np.zeros(6)
+    mujoco.mj_kinematics(m, d)
+    for jname, body in new:
+        va = int(m.jnt_dofadr[m.joint(jname).id])
+        b0 = src_model.body(m.body(body).name).id
+        parts = [b for b in range(m.nbody) if m.body_rootid[b] == body]
+        mass = m.body_mass[parts]
+        com = (mass[:, None] * d.xipos[parts]).sum(axis=0) / mass.sum()
+        inertia = np.zeros((3, 3))
+        for b, mb in zip(parts, mass, strict=True):
+            rot = d.ximat[b].reshape(3, 3)
+            r = d.xipos[b] - com
+            inertia += rot @ np.diag(m.body_inertia[b]) @ rot.T + mb * (float(r @ r) * np.eye(3) - np.outer(r, r))
+        omega = np.linalg.solve(inertia, src.subtree_angmom[b0])  # about the module's centre of mass (world axes)
         # a free joint's velocity: its frame origin's, linear in the world axes and angular in the body's
-        # (mjOBJ_XBODY: about the body frame; mjOBJ_BODY would be about its centre of mass)
-        mujoco.mj_objectVelocity(src_model, src, mujoco.mjtObj.mjOBJ_XBODY, b0, world, 0)
-        mujoco.mj_objectVelocity(src_model, src, mujoco.mjtObj.mjOBJ_XBODY, b0, local, 1)
-        d.qvel[va:va + 3] = world[3:]
-        d.qvel[va + 3:va + 6] = local[:3]
+        d.qvel[va:va + 3] = src.subtree_linvel[b0] + np.cross(omega, d.xpos[body] - com)
+        d.qvel[va + 3:va + 6] = d.xmat[body].reshape(3, 3).T @ omega
         d.qacc_warmstart[va:va + 6] = 0.0
 
 
@@ -242,9 +300,9 @@ def simulate_detaching(backend: MujocoBackend, q_target: NDArray[np.float64], wa
     u_all = np.zeros((n, nj))
     lost = np.zeros((n, nj), dtype=bool)
     lost_now = np.zeros(nj, dtype=bool)
-    held = np.zeros(nj)  # the last targets of the lost joints' servos
     detachments: list[Detachment] = []
     opened: list[str] = []
+    hinges: list[str] = []  # the opened locks' motor hinges (a compliant lock's stays behind on its drive body)
     warnings: dict[str, int] = {}
     seg = _segment(m0, None, 0, n * k)
     segments = [seg]
@@ -255,9 +313,8 @@ def simulate_detaching(backend: MujocoBackend, q_target: NDArray[np.float64], wa
     last_canon = backend.initial_state.copy()
 
     def command(row: int) -> NDArray[np.float64]:
-        """The servo targets of physics step `row` on the current model (lost servos hold theirs)."""
-        c = np.where(lost_now, held, ctrl[row]) if lost_now.any() else ctrl[row]
-        return c if seg.variant is None else c[seg.variant.actuators]
+        """The servo targets of physics step `row` on the current model (a lost joint has no servo left)."""
+        return ctrl[row] if seg.variant is None else ctrl[row][seg.variant.actuators]
 
     chunk = max(1, int(round(CHUNK_S / s.dt)))
     t = eval_from = 0
@@ -304,11 +361,11 @@ def simulate_detaching(backend: MujocoBackend, q_target: NDArray[np.float64], wa
         for j in (int(j) for j in np.flatnonzero(over[hit[0]])):
             detachments.append(Detachment(rob.joints[j].name, ts * s.dt, ts))
             opened.append(rob.bodies[rob.joint_body[j]].name)
-            for jj in _subtree_joints(backend, j):
-                if not lost_now[jj]:
-                    lost_now[jj] = True
-                    held[jj] = q_target[ts, jj]
-        vm = mujoco.MjModel.from_xml_string(variant_xml(backend.xml, opened)[0])
+            hinges.append(rob.joints[j].name)
+            lost_now[_subtree_joints(backend, j)] = True
+        mujoco.mj_kinematics(seg.model, data)
+        poses = relative_poses(seg.model, data)
+        vm = mujoco.MjModel.from_xml_string(variant_xml(backend.xml, opened, hinges, poses)[0])
         if backend.heightfield is not None:
             vm.hfield_data[:] = hfield_data(backend.heightfield)
         new = _Variant(backend, vm)
