@@ -314,7 +314,8 @@ def simulate_detaching(backend: MujocoBackend, q_target: NDArray[np.float64], wa
 
     def command(row: int) -> NDArray[np.float64]:
         """The servo targets of physics step `row` on the current model (a lost joint has no servo left)."""
-        return ctrl[row] if seg.variant is None else ctrl[row][seg.variant.actuators]
+        c: NDArray[np.float64] = ctrl[row] if seg.variant is None else ctrl[row][seg.variant.actuators]
+        return c
 
     chunk = max(1, int(round(CHUNK_S / s.dt)))
     t = eval_from = 0
