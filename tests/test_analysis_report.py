@@ -22,6 +22,8 @@ def fake_curves(n, n_legs=6, samples=50):
                     "load_max": (1.8 + 0.1 * np.sin(t + i)).round(4).tolist(),
                     "torque": {r: (3 + np.cos(t * (j + 1))).round(3).tolist() for j, r in
                                enumerate(("yaw", "hip", "knee"))},
+                    "utilisation": {r: (0.5 + 0.2 * np.sin(t * (j + 1))).round(3).tolist() for j, r in
+                                    enumerate(("yaw", "hip", "knee"))},
                     "swing": [[[0.5 + k * 0.2, 0.8 + k * 0.2]] for k in range(n_legs)],
                     "contact": [[[0.0, 0.5 + k * 0.2], [0.8 + k * 0.2, 4.0]] for k in range(n_legs)],
                     "duration_s": 4.0, "period_s": 2.0, "load_mean": 1.5})
@@ -57,7 +59,8 @@ def test_page_is_self_contained(tmp_path):
 
 
 REQS = [{}, {"prefer": "speed"}, {"prefer": "stability"}, {"prefer": "load"}, {"weights": [1, 1, 2]},
-        {"min_speed": 0.3}, {"min_speed": 0.2, "success_only": True}, {"weights": [0, 3, 1], "max_load": 1.8}]
+        {"min_speed": 0.3}, {"min_speed": 0.2, "success_only": True}, {"weights": [0, 3, 1], "max_load": 1.8},
+        {"max_utilisation": 0.8}, {"prefer": "speed", "max_utilisation": 0.7}, {"max_utilisation": 0.1}]
 
 
 def _sig4(v):
@@ -83,12 +86,14 @@ def test_report_in_headless_chromium(tmp_path):
     for k, v in sol["params"].items():
         assert float(out["params"][k]) == pytest.approx(_sig4(v), rel=1e-9), k
     assert out["gait_bars"] == 2 and out["load_points"] == 50
+    assert out["utilisation_traces"] == 4  # yaw, hip and knee locks and the line u = 1
     # the page's picking equals the Python picking
     py = []
     for q in REQS:
         w = q.get("weights")
         req = PickRequest(prefer=q.get("prefer"), weights=tuple(w) if w else None, min_speed=q.get("min_speed"),
-                          max_load=q.get("max_load"), success_only=bool(q.get("success_only")))
+                          max_load=q.get("max_load"), success_only=bool(q.get("success_only")),
+                          max_utilisation=q.get("max_utilisation"))
         try:
             py.append(int(pick(df, req)["eval_id"]))
         except Exception:

@@ -201,12 +201,29 @@ def test_deploy_rederives_torque_from_the_robot_not_the_file(tmp_path: Path) -> 
     assert res.returncode == 0 and "deployed anyway (--force)" in res.stderr
 
 
+def test_deploy_rechecks_the_connectors(tmp_path: Path) -> None:
+    weak = tmp_path / "weak.toml"
+    weak.write_text(QUAD.read_text() + "\n[connectors.cybergear_pivot]\nbending_nm = 1.5\n")
+    traj = _export(str(weak))
+    traj.fell, traj.success = False, True  # whatever the file says, deploy re-derives the connectors' loads
+    path = tmp_path / "weak.json"
+    save_trajectory(traj, path)
+    msg = _one_line_error(_deploy_cli(path, "--dry-run"))
+    assert "the connector of leg" in msg and "its lock would open" in msg and "bending 1.5 N m" in msg, msg
+    assert "re-simulated in mujoco" in msg and "dwell-filtered over 0.02 s" in msg
+    res = _deploy_cli(path, "--dry-run", "--force")
+    assert res.returncode == 0 and "its lock would open" in res.stderr and "deployed anyway (--force)" in res.stderr
+
+
 def test_rederived_demand_does_not_depend_on_the_files_start_time(gait: Trajectory) -> None:
     late = Trajectory.from_dict({**gait.to_dict(), "t_s": (gait.t_s + 5000.0).tolist()})
     a, b = demanded_torque(gait), demanded_torque(late)  # not 5000 s of standing first
     assert np.allclose(a["peak_torque_nm"], b["peak_torque_nm"], rtol=1e-6) and not a["fell"] and not b["fell"]
     assert np.allclose(np.array(b["peak_time_s"]) - 5000.0, a["peak_time_s"])
     assert max(a["peak_torque_nm"]) == pytest.approx(6.84, abs=0.01)  # the evaluation's max_torque_nm, 6.8407 N m
+    assert np.allclose(a["peak_utilisation"], b["peak_utilisation"], rtol=1e-6)
+    # the evaluation's connector_utilisation (0.71381), re-derived from the 100 Hz file's cubic resampling
+    assert max(a["peak_utilisation"]) == pytest.approx(gait.extra["metrics"]["connector_utilisation"], abs=1e-4)
 
 
 # ---------------------------------------------------------------------------------------------- item 4

@@ -272,6 +272,10 @@ def test_refuses_fell_or_over_torque_trajectory_without_force():
         deploy_trajectory(ok, dry_run=True)  # no re-derived demand at all
     assert deploy_trajectory(ok, dry_run=True, force=True, feasibility=over).ok
     assert _deploy(fell, dry_run=True, force=True).ok
+    opens = unsimulated_feasibility(ok, utilisation=1.2)  # a connector's lock would open
+    with pytest.raises(UserError, match=r"connector of leg 1 joint leg1_yaw reaches utilisation 1\.2 .*would open"):
+        deploy_trajectory(ok, "loop://", feasibility=opens)
+    assert deploy_trajectory(ok, dry_run=True, force=True, feasibility=opens).ok
 
 
 def test_loop_url_without_controller_is_reported():

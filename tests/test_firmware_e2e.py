@@ -36,10 +36,11 @@ OFFSET_RAD = 0.05  # motors start this far from the first sample, so holding and
 
 @pytest.fixture(scope="module")
 def hexapod(tmp_path_factory) -> tuple[Path, Trajectory]:
-    """A real export: tripod gait of the hexapod, one 1.7 s cycle at 50 Hz (136 samples)."""
+    """A real export: tripod gait of the hexapod, one 2.1 s cycle at 50 Hz, that holds its connectors (u = 0.94;
+    the faster L=0.1,V=0.15 used before would open a middle leg's body lock, which deploy refuses)."""
     path = tmp_path_factory.mktemp("firmware") / "hexapod.json"
     res = subprocess.run([sys.executable, "-m", "modgait", "export-trajectory", "--robot", "hexapod", "--gait",
-                          "tripod", "--set", "L=0.1,V=0.15", "--rate", "50", "--cycles", "1", "-o", str(path)],
+                          "tripod", "--set", "L=0.1,V=0.12,H=0.12", "--rate", "50", "--cycles", "1", "-o", str(path)],
                          capture_output=True, text=True, timeout=120)  # fmt: skip
     assert res.returncode == 0, res.stderr
     traj = load_trajectory(path)

@@ -106,12 +106,13 @@ def test_resume_and_export(run_dir: Path, tmp_path: Path, monkeypatch: pytest.Mo
 
 def test_allow_falls_drops_the_fall_constraint(run_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                                capsys: pytest.CaptureFixture[str]) -> None:
-    """Default: g = [torque, whole cycles, falling]; --allow-falls (the paper's setup): no fall constraint."""
+    """Default: g = [torque, whole cycles, falling, connectors]; --allow-falls (the paper's setup): no fall
+    constraint."""
     out = tmp_path / "allow"
     code, _, err = _cli(monkeypatch, capsys, "optimize", *TINY, "--generations", "0", "--allow-falls", "--out",
                         str(out))  # the last --generations wins: the initial population only
     assert code == 0, err
-    for folder, n, allowed in ((run_dir, 3, False), (out, 2, True)):
+    for folder, n, allowed in ((run_dir, 4, False), (out, 3, True)):
         with RunStore(folder) as st:
             df = st.evaluations()
             assert st.problem().objectives.fall_constraint is not allowed

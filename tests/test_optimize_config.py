@@ -39,9 +39,13 @@ def test_operators_follow_config() -> None:
     assert algo.mating.crossover.eta.value == 15 and algo.mating.crossover.prob.value == 1.0
     assert algo.mating.mutation.eta.value == 10 and algo.mating.mutation.prob_var.value == 0.2
     prob = GaitProblem(OptimizeConfig(), np.zeros(14), np.ones(14))
-    assert (prob.n_var, prob.n_obj, prob.n_ieq_constr) == (14, 3, 3)  # torque, whole cycles, falling
+    assert (prob.n_var, prob.n_obj, prob.n_ieq_constr) == (14, 3, 4)  # torque, whole cycles, falling, connectors
     allowed = OptimizeConfig(problem={"objectives": {"fall_constraint": False}})  # --allow-falls
-    assert GaitProblem(allowed, np.zeros(14), np.ones(14)).n_ieq_constr == 2
+    assert GaitProblem(allowed, np.zeros(14), np.ones(14)).n_ieq_constr == 3
+    neither = OptimizeConfig(problem={"objectives": {"fall_constraint": False, "connector_limit": False}})
+    assert GaitProblem(neither, np.zeros(14), np.ones(14)).n_ieq_constr == 2
+    four = OptimizeConfig(objectives="speed,stability,load,detach_risk")
+    assert four.partitions == 6 and four.n_ref_dirs == 84 and four.reference_point == (0.5, 0.5, 6.0, 2.0)
 
 
 @pytest.mark.parametrize(("kw", "fragment"), [

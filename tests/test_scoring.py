@@ -125,7 +125,7 @@ def test_the_fallen_trot_is_infeasible_unless_falls_are_allowed():
     allowed = OptimizeConfig(problem=problem("quadruped", "trot", objectives={"fall_constraint": False}))
     assert constraint_values(m, default)[2] == m.fall_violation
     assert make_record(default, names, 0, 0, 0, x, m, 0.0, 1)["feasible"] == 0
-    assert len(constraint_values(m, allowed)) == 2
+    assert len(constraint_values(m, allowed)) == 3  # torque, whole cycles, connectors
     assert make_record(allowed, names, 0, 0, 0, x, m, 0.0, 1)["feasible"] == 1
 
 

@@ -22,7 +22,8 @@ from tests.test_optimize_support import tiny_config
 CONTRACT = ["eval_id", "generation", "index", "status", "feasible", "speed", "stability", "load", "torque_violation",
             "success", "fell", "peak_load", "max_torque_nm", "distance_x_m", "distance_y_m", "duration_s",
             "clamped_targets", "max_connector_force_n", "max_bending_moment_nm", "max_torque_startup_nm",
-            "startup_slip_m", "stance_slip_m_s", "leg_contact_share", "fall_violation", "wall_s", "metrics_json"]
+            "startup_slip_m", "stance_slip_m_s", "leg_contact_share", "fall_violation", "connector_utilisation",
+            "critical_connector", "detaches", "detach_time_s", "wall_s", "metrics_json"]
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +48,9 @@ def test_columns_and_types(run: Path) -> None:
         assert set(m) >= {"speed", "stability", "load", "peak_force_n", "engine_warnings", "fell_reason"}
         assert m["speed"] == df["speed"].iloc[0]
         g = [json.loads(s) for s in df["constraints_json"]]
-        assert all(len(v) == 4 for v in g)  # torque + whole cycles + falling + the user constraint
+        assert all(len(v) == 5 for v in g)  # torque + whole cycles + falling + connectors + the user constraint
+        assert [v[3] for v in g] == (df["connector_utilisation"] - 1.0).tolist()
+        assert df["detaches"].dtype == "boolean" and (df["detaches"] == (df["connector_utilisation"] > 1)).all()
         assert np.array_equal(df["feasible"], [(s == "ok") and max(v) <= 0 for s, v in zip(df["status"], g,
                                                                                            strict=True)])
         assert len(set(df["seed"])) == 36

@@ -154,11 +154,11 @@ class Run:
 
     def pick(self, prefer: str | None = None, weights: tuple[float, float, float] | None = None,
              min_speed: float | None = None, min_stability: float | None = None, max_load: float | None = None,
-             success_only: bool = False) -> pd.Series:
+             success_only: bool = False, max_utilisation: float | None = None) -> pd.Series:
         """One Pareto solution by priority: the rule of ``modgait pick`` and the report (docs/analysis.md)."""
         return pick(self.pareto, PickRequest(prefer=prefer, weights=weights, min_speed=min_speed,
                                              min_stability=min_stability, max_load=max_load,
-                                             success_only=success_only))
+                                             success_only=success_only, max_utilisation=max_utilisation))
 
     def params(self, eval_id: int) -> dict[str, float]:
         """The gait parameters of evaluation `eval_id` (for ``evaluate(params=...)``)."""

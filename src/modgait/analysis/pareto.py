@@ -6,7 +6,8 @@ Rule (docs/analysis.md):
 
 1. Candidates: the Pareto set, optionally only successful solutions, optionally only solutions whose robustness
    study (``modgait robustness``) found a success rate >= min_success_rate, then the thresholds
-   (speed >= min_speed, stability >= min_stability, load <= max_load).
+   (speed >= min_speed, stability >= min_stability, load <= max_load, connector utilisation <= max_utilisation;
+   a gait stored without a utilisation, from before the connector readouts, is no candidate under the last).
 2. Every objective is min-max normalised over the *whole* Pareto set (not only the candidates) into a
    "badness" in [0, 1]: 0 = the best value in the set, 1 = the worst (speed and stability are maximised,
    load minimised). An objective that is constant over the set normalises to 0.
@@ -62,6 +63,7 @@ class PickRequest:
     min_speed: float | None = None
     min_stability: float | None = None
     max_load: float | None = None
+    max_utilisation: float | None = None  # connector utilisation <= X (docs/connectors.md)
     success_only: bool = False
     min_success_rate: float | None = None  # robustness: success in at least this share of the sampled worlds
 
@@ -78,6 +80,8 @@ class PickRequest:
             parts.append(f"stability >= {self.min_stability:g}")
         if self.max_load is not None:
             parts.append(f"load <= {self.max_load:g}")
+        if self.max_utilisation is not None:
+            parts.append(f"connector utilisation <= {self.max_utilisation:g}")
         mode = self.mode()
         if mode == "weights":
             w = ", ".join(f"{k}={v:g}" for k, v in zip(OBJECTIVES, self.weights or (), strict=False))
@@ -94,7 +98,7 @@ class PickRequest:
             return "weights"
         if self.prefer is not None:
             return self.prefer
-        if any(v is not None for v in (self.min_speed, self.min_stability, self.max_load)):
+        if any(v is not None for v in (self.min_speed, self.min_stability, self.max_load, self.max_utilisation)):
             return "load"
         return "knee"
 
@@ -118,6 +122,9 @@ def validate_request(req: PickRequest) -> None:
         raise UserError("pick: use either --prefer or --weights, not both")
     if req.prefer is not None and req.prefer not in PREFER_CHOICES:
         raise UserError(f"--prefer: '{req.prefer}' is not one of {', '.join(PREFER_CHOICES)}")
+    if req.max_utilisation is not None and not (np.isfinite(req.max_utilisation) and req.max_utilisation > 0):
+        raise UserError(f"--max-utilisation: {req.max_utilisation:g} must be a positive number (1 = the locks' "
+                        "capacity), e.g. 0.8")
     if req.min_success_rate is not None and not 0.0 <= req.min_success_rate <= 1.0:
         raise UserError(f"--min-success-rate: {req.min_success_rate:g} must be a share in [0, 1], e.g. 0.9")
     if req.weights is not None:
@@ -141,6 +148,9 @@ def candidates_mask(df: pd.DataFrame, req: PickRequest) -> NDArray[np.bool_]:
         m &= df["stability"].to_numpy(dtype=float) >= req.min_stability
     if req.max_load is not None:
         m &= df["load"].to_numpy(dtype=float) <= req.max_load
+    if req.max_utilisation is not None:  # NaN (a run from before the connector readouts) is no candidate
+        u = df["connector_utilisation"].to_numpy(dtype=float) if "connector_utilisation" in df else np.nan
+        m &= np.nan_to_num(u, nan=np.inf) <= req.max_utilisation
     return m
 
 
@@ -204,13 +214,14 @@ def pick_from_run(run: object, req: PickRequest, eval_id: int | None = None,
     params = {k: float(row[k]) for k in data.variables}
     metric_keys = ("speed", "stability", "load", "peak_load", "max_connector_force_n", "max_bending_moment_nm",
                    "max_torque_nm", "max_torque_startup_nm", "torque_violation", "startup_slip_m",
-                   "stance_slip_m_s", "leg_contact_share", "distance_x_m", "distance_y_m", "duration_s", "success",
+                   "stance_slip_m_s", "leg_contact_share", "distance_x_m", "distance_y_m", "duration_s",
+                   "connector_utilisation", "critical_connector", "detaches", "detach_time_s", "success",
                    "fell", "feasible", "status", "generation", "success_rate", "samples")
     metrics = {}
     for k in metric_keys:
         if k in row.index:
             v = row[k]
-            metrics[k] = v.item() if hasattr(v, "item") else v
+            metrics[k] = None if v is pd.NA else v.item() if hasattr(v, "item") else v
     for k in ("success_rate", "samples"):  # only a gait with a robustness study has them
         v = metrics.pop(k, None)
         if isinstance(v, int | float) and np.isfinite(v):

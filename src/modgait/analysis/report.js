@@ -37,7 +37,8 @@
   function mode(req) {
     if (req.weights) return "weights";
     if (req.prefer) return req.prefer;
-    if (req.min_speed != null || req.min_stability != null || req.max_load != null) return "load";
+    if (req.min_speed != null || req.min_stability != null || req.max_load != null ||
+        req.max_utilisation != null) return "load";
     return "knee";
   }
   function describe(req) {
@@ -47,6 +48,7 @@
     if (req.min_speed != null) parts.push("speed >= " + req.min_speed);
     if (req.min_stability != null) parts.push("stability >= " + req.min_stability);
     if (req.max_load != null) parts.push("load <= " + req.max_load);
+    if (req.max_utilisation != null) parts.push("connector utilisation <= " + req.max_utilisation);
     var m = mode(req), rule;
     if (m === "weights") {
       rule = "least weighted normalised badness (" + OBJ.map(function (k, j) { return k + "=" + req.weights[j]; }).join(", ") + ")";
@@ -73,6 +75,8 @@
       if (req.min_speed != null && !(s.metrics.speed >= req.min_speed)) return;
       if (req.min_stability != null && !(s.metrics.stability >= req.min_stability)) return;
       if (req.max_load != null && !(s.metrics.load <= req.max_load)) return;
+      if (req.max_utilisation != null && !(typeof s.metrics.connector_utilisation === "number" &&
+          s.metrics.connector_utilisation <= req.max_utilisation)) return;  /* none recorded: no candidate */
       idx.push(i);
     });
     if (!idx.length) return { error: "no Pareto solution satisfies " + rule, rule: rule };
@@ -210,6 +214,16 @@
     Plotly.react("torque", tr, { margin: { l: 50, r: 10, t: 30, b: 40 }, height: 250,
       title: { text: "demanded torque |tau|", font: { size: 13 } }, xaxis: { title: { text: "t (s)" } },
       yaxis: { title: { text: "N m" } }, legend: { orientation: "h", y: -0.35 } }, { displaylogo: false, displayModeBar: false });
+    if (!c.utilisation) { Plotly.purge("utilisation"); return; }  /* curves of an older modgait */
+    var tu = ["yaw", "hip", "knee"].map(function (r) {
+      return { x: c.t, y: c.utilisation[r], name: r + " locks (max over legs)", mode: "lines" };
+    });
+    tu.push({ x: [c.t[0], c.t[c.t.length - 1]], y: [1, 1], name: "opens", mode: "lines",
+      line: { color: "#d1495b", dash: "dash" } });
+    Plotly.react("utilisation", tu, { margin: { l: 50, r: 10, t: 30, b: 40 }, height: 250,
+      title: { text: "connector utilisation (dwell-filtered; 1 opens a lock)", font: { size: 13 } },
+      xaxis: { title: { text: "t (s)" } }, yaxis: { title: { text: "u" } }, legend: { orientation: "h", y: -0.35 } },
+    { displaylogo: false, displayModeBar: false });
   }
 
   /* The selected solution's objectives over the sampled worlds (histograms; the nominal value as a line). */
@@ -261,7 +275,7 @@
       drawGait(c); drawCurves(c);
     } else {
       document.getElementById("curves-note").textContent = DATA.curves_note || "no curves for this solution";
-      ["gait", "load", "torque"].forEach(function (id) { Plotly.purge(id); });
+      ["gait", "load", "torque", "utilisation"].forEach(function (id) { Plotly.purge(id); });
     }
   }
 
@@ -272,7 +286,7 @@
   function request(prefer, useWeights) {
     var req = { success_only: document.getElementById("success-only").checked,
       min_speed: num("min-speed"), min_stability: num("min-stability"), max_load: num("max-load"),
-      min_success_rate: num("min-success-rate") };
+      max_utilisation: num("max-utilisation"), min_success_rate: num("min-success-rate") };
     if (useWeights) {
       req.weights = ["w-speed", "w-stability", "w-load"].map(function (id) { return Number(document.getElementById(id).value); });
     } else if (prefer) {

@@ -39,7 +39,8 @@ from modgait.store.runstore import RunStore
 METRIC_KEYS: tuple[str, ...] = (
     "speed", "stability", "load", "peak_load", "max_connector_force_n", "max_bending_moment_nm", "max_torque_nm",
     "torque_violation", "max_torque_startup_nm", "startup_slip_m", "stance_slip_m_s", "leg_contact_share",
-    "distance_x_m", "distance_y_m", "duration_s", "success", "fell", "clamped_targets",
+    "distance_x_m", "distance_y_m", "duration_s", "connector_utilisation", "critical_connector", "detaches",
+    "detach_time_s", "success", "fell", "clamped_targets",
 )
 
 
@@ -50,7 +51,29 @@ def hover_text(row: pd.Series, params: Sequence[str]) -> str:
     return (f"<b>eval {int(row['eval_id'])}</b> ({'successful' if bool(row['success']) else 'failed'})<br>"
             f"speed {row['speed']:.3f} · stability {row['stability']:.3f} · load {row['load']:.3f}<br>"
             f"peak load {row['peak_load']:.3f} · max |tau| {row['max_torque_nm']:.2f} N m{_slip(row)}<br>"
+            f"{_utilisation(row)}"
             f"L (m): {lv}<br>V (m/s): {vv}<br>H {row['H']:.3f} m · beta {row['beta']:.3f}")
+
+
+def _utilisation(row: pd.Series) -> str:
+    """'connector utilisation X (critical: NAME)<br>' when the run recorded it."""
+    u = row.get("connector_utilisation")
+    if u is None or pd.isna(u):
+        return ""
+    opens = " — a lock would open" if float(u) > 1.0 else ""
+    where = html.escape(str(row.get("critical_connector")))
+    return f"connector utilisation {float(u):.2f} (critical: {where}){opens}<br>"
+
+
+def connector_summary(pareto: pd.DataFrame) -> str:
+    """One line on the Pareto set's connectors: the largest utilisation, where, and how many gaits would open a lock."""
+    if not len(pareto) or "connector_utilisation" not in pareto or pareto["connector_utilisation"].isna().all():
+        return "not recorded (a run from before the connector readouts)"
+    u = pareto["connector_utilisation"].astype(float)
+    k = int(u.to_numpy().argmax())
+    n_open = int((u > 1.0).sum())
+    return (f"max {u.iloc[k]:.2f} (eval {int(pareto['eval_id'].iloc[k])}, {pareto['critical_connector'].iloc[k]}); "
+            f"{n_open} of {len(pareto)} gaits would open a lock (utilisation > 1)")
 
 
 def _slip(row: pd.Series) -> str:
@@ -75,7 +98,7 @@ def report_data(pareto: pd.DataFrame, variables: Sequence[str], curves: Sequence
             "eval_id": int(row["eval_id"]),
             "success": bool(row["success"]),
             "params": {c: round(float(row[c]), 5) for c in params},
-            "metrics": {k: json_safe(row[k]) for k in OBJECTIVES},
+            "metrics": {k: json_safe(row[k]) for k in (*OBJECTIVES, "connector_utilisation") if k in row.index},
             "metrics_all": m_all,
             "hover": hover_text(row, params),
             "curves": (curves[i] if curves is not None and i < len(curves) else None),
@@ -209,7 +232,8 @@ load <input id="w-load" type="number" value="1" min="0" step="0.1">
 <button id="pick-weights">pick by weights</button></fieldset>
 <fieldset><legend>thresholds (empty = none); alone they pick the least load</legend>
 speed &ge; <input id="min-speed" type="number" step="0.01"> stability &ge; <input id="min-stability" type="number"
-step="0.01"> load &le; <input id="max-load" type="number" step="0.01">
+step="0.01"> load &le; <input id="max-load" type="number" step="0.01"> connector utilisation &le; <input
+id="max-utilisation" type="number" step="0.05" min="0">
 <label><input id="success-only" type="checkbox"> successful only</label>
 success rate &ge; <input id="min-success-rate" type="number" step="0.05" min="0" max="1">
 <button id="pick-thresholds">pick</button></fieldset>
@@ -217,14 +241,15 @@ success rate &ge; <input id="min-success-rate" type="number" step="0.05" min="0"
 <p class="muted">Rule: objectives are min-max normalised over the Pareto set (0 = best, 1 = worst); a preferred
 objective takes the best candidate on it (ties: the rest, then the lowest id); weights take the least weighted mean
 of the normalised values; the knee point is the candidate closest to the ideal point. The same picking from the
-shell: <code>modgait pick RUN --prefer knee</code>, <code>--weights 1,1,2</code>, <code>--min-speed X</code>.</p>
+shell: <code>modgait pick RUN --prefer knee</code>, <code>--weights 1,1,2</code>, <code>--min-speed X</code>,
+<code>--max-utilisation X</code>.</p>
 </section>
 <section><h3 id="sel-title">no solution selected</h3>
 <p class="muted">eval_id <span id="sel-id"></span> &middot; <code id="sel-shell"></code></p>
 <div class="cols"><div><h4>gait parameters</h4><div id="sel-params"></div></div>
 <div><h4>metrics</h4><div id="sel-metrics"></div></div></div>
 <p id="curves-note" class="muted"></p>
-<div id="gait"></div><div id="load"></div><div id="torque"></div>
+<div id="gait"></div><div id="load"></div><div id="torque"></div><div id="utilisation"></div>
 <p id="robust-note" class="muted"></p><div id="robust-dist"></div>
 </section>
 </div>
@@ -292,6 +317,7 @@ def write_report(run: Any, out: Any = None, curves: bool = True, n_samples: int 
         "evaluations": data.n_evaluations, "state": "complete" if data.complete else "interrupted (resumable)",
         "Pareto set": f"{len(pareto)} solutions, {int(pareto['success'].sum()) if len(pareto) else 0} successful",
         "robot mass": f"{robot.total_mass_kg:.2f} kg, {robot.n_legs} legs",
+        "connectors": connector_summary(pareto),
         "created": data.meta.get("created", ""),
     }
     if cv is not None and o.robust_samples:

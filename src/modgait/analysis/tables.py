@@ -21,6 +21,8 @@ _ROWS = [
     ("distance_x_m", "distance x (m)"),
     ("distance_y_m", "drift y (m)"), ("duration_s", "walking window (s)"), ("max_connector_force_n",
      "max connector force p99 (N)"), ("max_bending_moment_nm", "max bending moment p99 (N m)"),
+    ("connector_utilisation", "connector utilisation (1 opens a lock)"), ("critical_connector", "critical connector"),
+    ("detaches", "a lock would open"), ("detach_time_s", "... first at (s)"),
     ("clamped_targets", "clamped IK targets"), ("ik_error_m", "IK error p99 (m)"), ("fell", "fell"),
     ("fell_reason", "why"), ("success", "success"),
     ("status", "status"),

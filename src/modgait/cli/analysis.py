@@ -17,6 +17,7 @@ from modgait.cli.options import (
     JsonOpt,
     MaxWalkOpt,
     MinCyclesOpt,
+    NoConnectorLimitOpt,
     ProblemOptions,
     optimize_problem,
     problem_options,
@@ -39,7 +40,7 @@ def _runtime(runner: str | None, workers: int | None) -> dict[str, Any]:
 
 @app.command()
 @problem_options("config", "robot", "package_path", "gait", "terrain", "slope_deg", "step_height_m", "engine",
-                 "max_walk_s", "min_cycles", "allow_falls")
+                 "max_walk_s", "min_cycles", "allow_falls", "no_connector_limit")
 def compare(
     problem: ProblemOptions = NO_PROBLEM, pop: PopOpt = None,
     generations: GenOpt = None, seed: SeedOpt = None,
@@ -75,7 +76,7 @@ def matrix(
     terrains: Annotated[str | None, typer.Option("--terrains", help="e.g. flat,slope,step")] = None,
     pop: PopOpt = None, generations: GenOpt = None, seed: SeedOpt = None, engine: EngineOpt = None,
     max_walk_s: MaxWalkOpt = None, min_cycles: MinCyclesOpt = None, allow_falls: AllowFallsOpt = None,
-    runner: RunnerOpt = None,
+    no_connector_limit: NoConnectorLimitOpt = None, runner: RunnerOpt = None,
     workers: WorkersOpt = None,
     out: Annotated[Path, typer.Option("--out", help="matrix folder (manifest + one run per cell)")] = Path(
         "runs/matrix"),
@@ -92,7 +93,8 @@ def matrix(
     cells = mx.cells_for(leg_list, mx.parse_list(gaits, "gaits"), mx.parse_list(terrains, "terrains"))
     settings = {"pop_size": pop if pop is not None else 91, "generations": generations if generations is not None
                 else 10, "seed": seed if seed is not None else 1, "engine": engine or "mujoco",
-                "max_walk_s": max_walk_s, "min_cycles": min_cycles, "allow_falls": bool(allow_falls)}
+                "max_walk_s": max_walk_s, "min_cycles": min_cycles, "allow_falls": bool(allow_falls),
+                "no_connector_limit": bool(no_connector_limit)}
     log = (lambda s: None) if json_out else print
     manifest = experiment_matrix(cells, out, settings, _runtime(runner, workers),
                                     progress=not (quiet or json_out), log=log)
@@ -172,6 +174,8 @@ def pick(
     min_speed: Annotated[float | None, typer.Option("--min-speed", help="only solutions with speed >= X")] = None,
     min_stability: Annotated[float | None, typer.Option("--min-stability", help="stability >= X")] = None,
     max_load: Annotated[float | None, typer.Option("--max-load", help="load <= X")] = None,
+    max_utilisation: Annotated[float | None, typer.Option("--max-utilisation", help="connector utilisation <= X "
+                                                          "(1 = a lock's capacity)")] = None,
     success_only: Annotated[bool, typer.Option("--success-only", help="only successful solutions")] = False,
     min_success_rate: Annotated[float | None, typer.Option("--min-success-rate", help="only solutions that "
                                                            "succeeded in this share of sampled worlds (from "
@@ -185,8 +189,8 @@ def pick(
     from modgait.analysis.pareto import PickRequest, parse_weights, pick_from_run  # deferred: pandas, pymoo
 
     req = PickRequest(prefer=prefer, weights=parse_weights(weights) if weights else None, min_speed=min_speed,
-                      min_stability=min_stability, max_load=max_load, success_only=success_only,
-                      min_success_rate=min_success_rate)
+                      min_stability=min_stability, max_load=max_load, max_utilisation=max_utilisation,
+                      success_only=success_only, min_success_rate=min_success_rate)
     out = pick_from_run(run, req, eval_id, params_out)
     if json_out:
         print(json.dumps(out))

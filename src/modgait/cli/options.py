@@ -36,6 +36,9 @@ MinCyclesOpt = Annotated[float | None, typer.Option("--min-cycles", help="gait c
                                                     "cover for a feasible gait (default 1, 0 = off)")]
 AllowFallsOpt = Annotated[bool | None, typer.Option("--allow-falls", help="a gait that falls stays feasible (the "
                                                    "paper's setup; default: falling is a constraint)")]
+NoConnectorLimitOpt = Annotated[bool | None, typer.Option("--no-connector-limit", help="a gait that would open a "
+                                                         "connector's lock stays feasible (default: connector "
+                                                         "utilisation <= 1 is a constraint)")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="print one JSON object")]
 DetachOpt = Annotated[bool, typer.Option("--simulate-detachment", help="locks open in the simulation when their "
                                          "filtered utilisation exceeds 1: the module after them drops off "
@@ -47,6 +50,7 @@ PROBLEM_FLAGS: dict[str, Any] = {
     "terrain": TerrainOpt,
     "slope_deg": SlopeOpt, "step_height_m": StepOpt, "friction": FrictionOpt, "engine": EngineOpt,
     "torque_max_nm": TorqueOpt, "max_walk_s": MaxWalkOpt, "min_cycles": MinCyclesOpt, "allow_falls": AllowFallsOpt,
+    "no_connector_limit": NoConnectorLimitOpt,
 }
 
 
@@ -68,6 +72,7 @@ class ProblemOptions:
     max_walk_s: float | None = None
     min_cycles: float | None = None
     allow_falls: bool | None = None
+    no_connector_limit: bool | None = None
 
     def flags(self) -> list[str]:
         """The flags given, e.g. ['--robot', '--max-walk-s'] (in the order of the fields)."""
@@ -88,13 +93,15 @@ class ProblemOptions:
             "terrain": {"kind": self.terrain, "slope_deg": self.slope_deg, "step_height_m": self.step_height_m,
                         "friction": self.friction},
             "objectives": {"torque_max_nm": self.torque_max_nm, "min_cycles": self.min_cycles,
-                           "fall_constraint": False if self.allow_falls else None},
+                           "fall_constraint": False if self.allow_falls else None,
+                           "connector_limit": False if self.no_connector_limit else None},
             "sim": {"max_walk_s": self.max_walk_s},
         }
 
 
 NO_PROBLEM = ProblemOptions()  # the placeholder default of a command's `problem` parameter
-MEDIA_FLAGS = tuple(n for n in PROBLEM_FLAGS if n not in ("min_cycles", "allow_falls"))  # render, plot, export
+# render, plot, export: no constraint flags
+MEDIA_FLAGS = tuple(n for n in PROBLEM_FLAGS if n not in ("min_cycles", "allow_falls", "no_connector_limit"))
 
 
 def problem_options(*names: str) -> Callable[[Callable[..., None]], Callable[..., None]]:

@@ -35,16 +35,20 @@ REFUSE = "refusing to deploy; nothing was sent"
 
 @dataclass(frozen=True)
 class Feasibility:
-    """The torque the trajectory demands of each joint, re-derived by simulating it on the robot model.
+    """The torque the trajectory demands of each joint and the utilisation of each joint's connector, re-derived
+    by simulating it on the robot model.
 
     deploy/ cannot simulate (it sees only robot/ and core/): ``modgait deploy`` computes this in cli/ through
-    solution/ and hands it in. ``peak_*`` are per joint column; ``fell`` is the re-simulated outcome.
+    solution/ and hands it in. ``peak_*`` and ``*utilisation*`` are per joint column (the utilisation is the
+    dwell-filtered one of docs/connectors.md, () when not re-derived); ``fell`` is the re-simulated outcome.
     """
 
     peak_torque_nm: tuple[float, ...]
     peak_time_s: tuple[float, ...]
     fell: bool
     how: str  # e.g. "re-simulated in mujoco from 0.5 s to 20.9 s"
+    peak_utilisation: tuple[float, ...] = ()
+    utilisation_time_s: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -254,7 +258,8 @@ def check_samples(traj: Trajectory, robot: MultiBody, lim: JointLimits, force: b
 # ---------------------------------------------------------------------------------------------- 7. feasibility
 def check_feasibility(traj: Trajectory, robot: MultiBody, lim: JointLimits, feasibility: Feasibility | None,
                       force: bool) -> tuple[list[str], dict[str, float]]:
-    """The gait stands and stays within the torque limits, by the re-derived demand (not the file's verdict)."""
+    """The gait stands, stays within the torque limits and opens no connector's lock, by the re-derived demand and
+    utilisation (not the file's verdict)."""
     warnings: list[str] = []
     peaks: dict[str, float] = {}
     fix = "choose a feasible solution, or pass --force to deploy anyway"
@@ -285,6 +290,19 @@ def check_feasibility(traj: Trajectory, robot: MultiBody, lim: JointLimits, feas
         fail(f"leg {j.leg} joint {j.name} demands {demand[c]:.4g} N m at t={feasibility.peak_time_s[c]:.3f} s "
              f"({feasibility.how}), above the allowed {lim.torque_nm[c]:.4g} N m ({lim.torque_source[c]}); the "
              f"file's constraint.torque_violation ({traj.torque_violation:+.3g}) is not trusted")
+    util = np.asarray(feasibility.peak_utilisation, dtype=float)
+    if util.shape != (robot.n_joints,) or not np.all(np.isfinite(util)):
+        fail(f"the utilisation of the connectors was not re-derived for every joint ({feasibility.how})")
+        return warnings, peaks
+    peaks["connector_utilisation"] = float(util.max())
+    c = int(np.argmax(util))
+    if util[c] > 1 + REL_TOL:
+        j = robot.joints[c]
+        s = j.connector
+        fail(f"the connector of leg {j.leg} joint {j.name} reaches utilisation {util[c]:.3g} at "
+             f"t={feasibility.utilisation_time_s[c]:.3f} s ({feasibility.how}; dwell-filtered over {s.dwell_s:g} s): "
+             f"its lock would open (it holds pull-out {s.pull_out_n:g} N, shear {s.shear_n:g} N, bending "
+             f"{s.bending_nm:g} N m, torsion {s.torsion_nm:g} N m; docs/connectors.md)")
     return warnings, peaks
 
 
@@ -310,6 +328,9 @@ def check_trajectory(traj: Trajectory, force: bool = False, feasibility: Feasibi
 
 
 def feasibility_from(result: Mapping[str, Any]) -> Feasibility:
-    """A Feasibility from the plain dict a re-simulation returns (peak_torque_nm, peak_time_s, fell, how)."""
+    """A Feasibility from the plain dict a re-simulation returns (peak_torque_nm, peak_time_s, fell, how,
+    peak_utilisation, utilisation_time_s)."""
     return Feasibility(tuple(float(v) for v in result["peak_torque_nm"]),
-                       tuple(float(v) for v in result["peak_time_s"]), bool(result["fell"]), str(result["how"]))
+                       tuple(float(v) for v in result["peak_time_s"]), bool(result["fell"]), str(result["how"]),
+                       tuple(float(v) for v in result.get("peak_utilisation", ())),
+                       tuple(float(v) for v in result.get("utilisation_time_s", ())))

@@ -78,7 +78,8 @@ def cell_config(cell: Cell, settings: dict[str, Any], runtime: dict[str, Any] | 
     prob = {"robot": cell.robot, "engine": settings.get("engine"), "gait": {"pattern": cell.gait},
             "terrain": {"kind": cell.terrain}, "sim": {"max_walk_s": settings.get("max_walk_s")},
             "objectives": {"min_cycles": settings.get("min_cycles"),
-                           "fall_constraint": False if settings.get("allow_falls") else None}}
+                           "fall_constraint": False if settings.get("allow_falls") else None,
+                           "connector_limit": False if settings.get("no_connector_limit") else None}}
     opt = {"pop_size": settings["pop_size"], "generations": settings["generations"], "seed": settings["seed"],
            "partitions": fit_partitions(3, int(settings["pop_size"])), **(runtime or {})}
     return build_optimize_config(None, build_problem(None, prob), opt)

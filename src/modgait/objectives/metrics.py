@@ -11,6 +11,7 @@ from pydantic import BaseModel, Field
 from modgait.core.validation import STRICT
 from modgait.objectives.support import project_along_gravity, signed_distance
 from modgait.objectives.table import OBJECTIVES, failed_value, sign
+from modgait.robot.connector import ConnectorSpec, connector_utilisation, first_exceedance
 from modgait.sim.trace import Trace, quat_to_mat
 from modgait.terrain.terrain import TerrainConfig
 
@@ -33,6 +34,8 @@ class ObjectiveSettings(BaseModel):
                               "cover this many gait cycles (0 disables)")
     fall_constraint: bool = Field(default=True, description="a gait that falls is infeasible (false: the paper's "
                                   "setup, where fallen gaits stay on the front; --allow-falls)")
+    connector_limit: bool = Field(default=True, description="a gait that would open a connector's lock (connector "
+                                  "utilisation > 1) is infeasible (false: --no-connector-limit)")
 
 
 @dataclass
@@ -47,6 +50,9 @@ class Geometry:
     step_edge_x_m: float | None = None
     step_height_m: float = 0.0
     foot_joint: tuple[int, ...] = ()  # per leg, the joint whose frame is the foot's body (for its rotation)
+    joint_names: tuple[str, ...] = ()  # the connectors' names (one lock per joint)
+    connectors: tuple[ConnectorSpec, ...] = ()  # each joint's lock; () = none modelled (utilisation 0)
+    connector_axes: tuple[tuple[float, float, float], ...] = ()  # each lock's axial direction in its joint frame
 
 
 @dataclass
@@ -80,9 +86,19 @@ class Metrics:
     stance_slip_m_s: float = 0.0  # mean horizontal slip speed of the feet in contact over the window
     leg_contact_share: float = 0.0  # share of window samples with a shank (non-foot leg part) on the terrain
     fall_violation: float = 0.0  # > 0 iff fell: earliness (1 - t_fall / t_motion) + depth (docs/objectives.md)
+    connector_utilisation: float = 0.0  # the robot's: max over connectors of the peak filtered u (docs/connectors.md)
+    connector_utilisation_per_connector: list[float] = field(default_factory=list)  # in joint order (peak_force_n's)
+    critical_connector: str = ""  # the connector with the largest utilisation (its joint's name)
+    detaches: bool = False  # connector_utilisation > 1: some lock would open
+    detach_time_s: float | None = None  # first time a filtered u exceeds 1 (trace time axis), None if never
     fell_reason: str = ""
     message: str = ""
     engine_warnings: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def detach_risk(self) -> float:
+        """The objective detach_risk: the robot's connector utilisation."""
+        return self.connector_utilisation
 
     def objectives(self) -> list[float]:
         """J = [-speed, -stability, load] (minimised; signs from objectives/table.py)."""
@@ -103,7 +119,8 @@ def failed_metrics(status: str, message: str, clamped: int = 0, ik_error_m: floa
                     FAILED_VIOLATION, nan, nan, True, False, 0.0, 0.0, 0.0, clamped,
                     ik_error_m=round(float(ik_error_m), 7), cycle_violation=FAILED_VIOLATION,
                     max_torque_startup_nm=nan, max_torque_walk_nm=nan, startup_slip_m=nan, stance_slip_m_s=nan,
-                    leg_contact_share=nan, fall_violation=FAILED_VIOLATION, message=message)
+                    leg_contact_share=nan, fall_violation=FAILED_VIOLATION,
+                    connector_utilisation=failed_value("detach_risk"), detaches=True, message=message)
 
 
 def speed(tr: Trace, s: ObjectiveSettings) -> tuple[float, float, float]:
@@ -135,6 +152,39 @@ def bending_moment(tr: Trace) -> np.ndarray:
     m2 = np.einsum("tjk,tjk->tj", m, m)
     ma = np.einsum("tjk,jk->tj", m, tr.joint_axis)
     return np.asarray(np.sqrt(np.maximum(m2 - ma * ma, 0.0)))
+
+
+@dataclass
+class ConnectorResult:
+    """The connectors' readouts of one evaluation (docs/connectors.md)."""
+
+    utilisation: float
+    per_connector: list[float]
+    critical: str
+    detaches: bool
+    detach_time_s: float | None
+
+
+def connector_series(tr: Trace, geo: Geometry) -> np.ndarray:
+    """Filtered utilisation (T, n_joints) of every connector over the whole trace (zeros without connectors)."""
+    if not geo.connectors:
+        return np.zeros((tr.n_steps, tr.joint_force.shape[1]))
+    return connector_utilisation(tr.joint_force, tr.joint_moment, np.asarray(geo.connector_axes, dtype=float),
+                                 geo.connectors, tr.dt)
+
+
+def connectors(tr: Trace, geo: Geometry, start: int) -> ConnectorResult:
+    """Peak filtered utilisation per connector over the commanded motion (sample `start` to the end), the robot's
+    (max over connectors), the critical connector and the first time a lock would open (sample index x dt)."""
+    u = connector_series(tr, geo)[start:]
+    if u.size == 0:
+        return ConnectorResult(0.0, [], "", False, None)
+    peak = u.max(axis=0)
+    k = int(np.argmax(peak))
+    first = first_exceedance(u)
+    name = geo.joint_names[k] if k < len(geo.joint_names) else f"joint{k + 1}"
+    return ConnectorResult(float(peak[k]), [round(float(v), 4) for v in peak], name, bool(peak[k] > 1.0),
+                           None if first is None else float((start + first) * tr.dt))
 
 
 def contact_slip_velocity(tr: Trace, geo: Geometry, sl: slice,
@@ -254,8 +304,8 @@ def compute_metrics(tr: Trace, geo: Geometry, terrain: TerrainConfig, s: Objecti
 
     period_s: the gait's T (None: no gait); startup_start: the first sample of the start-up (None: there is
     none, the commanded motion begins at walk_start); clamped, ik_error_m: what the planner could not reach.
-    Objectives are over the walking window; the torque constraint and the fall check over the whole commanded
-    motion.
+    Objectives are over the walking window; the torque constraint, the fall check and the connectors'
+    utilisation over the whole commanded motion.
     """
     if tr.status != "ok":
         return failed_metrics(tr.status, tr.message, clamped, ik_error_m)
@@ -272,7 +322,8 @@ def compute_metrics(tr: Trace, geo: Geometry, terrain: TerrainConfig, s: Objecti
     tau_walk = float(tau[w].max())
     tau_startup = float(tau[s0:tr.walk_start].max(initial=0.0))
     fl = fall(tr, geo, s, s0)
-    vals = [f_speed, f_stab, float(load_t.mean()), tau_all]
+    conn = connectors(tr, geo, s0)
+    vals = [f_speed, f_stab, float(load_t.mean()), tau_all, conn.utilisation]
     if not np.all(np.isfinite(vals)):
         return failed_metrics("diverged", "non-finite objective", clamped, ik_error_m)
     duration = (tr.window_end - tr.walk_start) * tr.dt
@@ -312,6 +363,11 @@ def compute_metrics(tr: Trace, geo: Geometry, terrain: TerrainConfig, s: Objecti
         stance_slip_m_s=stance_slip(tr, geo),
         leg_contact_share=float(tr.leg_contact[w].mean()),
         fall_violation=float(fl.violation),
+        connector_utilisation=conn.utilisation,
+        connector_utilisation_per_connector=conn.per_connector,
+        critical_connector=conn.critical,
+        detaches=conn.detaches,
+        detach_time_s=conn.detach_time_s,
         fell_reason=fl.reason,
         engine_warnings=dict(tr.warnings),
     )

@@ -1,7 +1,8 @@
 """The one objective table: per objective its sense, label, hypervolume reference value and failed value.
 
 NSGA-III minimises J, the objectives in their natural values times their sign (-1 for a maximised objective),
-so J = [-speed, -stability, load]. Everything that needs to know which way an objective is better reads this
+so J = [-speed, -stability, load] for the paper's objectives (the default); `detach_risk` (the robot's connector
+utilisation) may replace or join them. Everything that needs to know which way an objective is better reads this
 table: the objective and constraint matrices (optimize/records.py), the hypervolume reference point
 (problem/optimize_config.py), the run-folder artefacts, the analysis picking (analysis/pareto.py) and the
 worst-case record of a failed evaluation (objectives/metrics.py). The table lives here in objectives/, not in
@@ -29,6 +30,7 @@ class Objective:
     label: str  # axis / table label, e.g. in pareto.png and summary.md
     hv_ref: float  # hypervolume reference value in J space (minimised), see docs/optimize.md
     failed: float  # natural value recorded for a failed evaluation (finite, worse than any real gait)
+    metric: str = ""  # the Metrics field / store column holding its natural value when not its own name
 
     @property
     def sign(self) -> float:
@@ -47,9 +49,18 @@ TABLE: dict[str, Objective] = {
         Objective("speed", "max", "f_speed (normalised, max)", hv_ref=0.5, failed=-1.0),
         Objective("stability", "max", "f_stability (max)", hv_ref=0.5, failed=-1.0),
         Objective("load", "min", "f_load (x W, min)", hv_ref=6.0, failed=10.0),
+        # the robot's connector utilisation (Metrics.connector_utilisation, docs/connectors.md); u = 1 opens a lock
+        Objective("detach_risk", "min", "detach risk (connector utilisation, min)", hv_ref=2.0, failed=10.0,
+                  metric="connector_utilisation"),
     )
 }
-OBJECTIVES: tuple[str, ...] = tuple(TABLE)  # ("speed", "stability", "load"), the order of J
+OBJECTIVES: tuple[str, ...] = ("speed", "stability", "load")  # the paper's objectives: the default, the order of J
+OBJECTIVE_NAMES: tuple[str, ...] = tuple(TABLE)  # every objective a run may choose (--objectives)
+
+
+def derived_objectives() -> dict[str, str]:
+    """Objectives stored under another metric's name: {objective: metric} (a run's tables add the column)."""
+    return {o.name: o.metric for o in TABLE.values() if o.metric and o.metric != o.name}
 
 
 def sign(name: str) -> float:

@@ -29,7 +29,8 @@ def evaluation_seed(run_seed: int, generation: int, index: int) -> int:
 
 def guard_metrics(m: Metrics) -> Metrics:
     """A Metrics whose objectives or constraints are not finite becomes a failed record with status 'nan'."""
-    vals = (m.speed, m.stability, m.load, m.torque_violation, m.cycle_violation, m.fall_violation)
+    vals = (m.speed, m.stability, m.load, m.torque_violation, m.cycle_violation, m.fall_violation,
+            m.connector_utilisation)
     if all(isinstance(v, int | float) and math.isfinite(v) for v in vals):
         return m
     return failed_metrics("nan", f"non-finite objectives or constraint (status was '{m.status}')", m.clamped_targets,
@@ -37,16 +38,20 @@ def guard_metrics(m: Metrics) -> Metrics:
 
 
 def n_constraints(cfg: OptimizeConfig) -> int:
-    """Length of the constraint vector g: torque, whole cycles, falling (unless allowed), user constraints."""
-    return 2 + int(cfg.problem.objectives.fall_constraint) + len(cfg.constraints)
+    """Length of the constraint vector g: torque, whole cycles, falling (unless allowed), connectors (unless off),
+    user constraints."""
+    obj = cfg.problem.objectives
+    return 2 + int(obj.fall_constraint) + int(obj.connector_limit) + len(cfg.constraints)
 
 
 def constraint_values(m: Metrics, cfg: OptimizeConfig) -> list[float]:
     """g (<= 0 feasible): torque, whole cycles simulated (objectives.min_cycles), falling (objectives.fall_constraint),
-    then the user constraints."""
+    the connectors' utilisation - 1 (objectives.connector_limit), then the user constraints."""
     g = [float(m.torque_violation), float(m.cycle_violation)]
     if cfg.problem.objectives.fall_constraint:
         g.append(float(m.fall_violation))
+    if cfg.problem.objectives.connector_limit:
+        g.append(float(m.connector_utilisation) - 1.0)
     for spec in cfg.constraints:
         v = getattr(m, spec.metric)
         value = spec.value(float(v)) if m.status == "ok" and math.isfinite(float(v)) else FAILED_VIOLATION
@@ -66,6 +71,8 @@ def make_record(cfg: OptimizeConfig, variables: Sequence[str], eval_id: int, gen
     rec: dict[str, Any] = {"eval_id": int(eval_id), "generation": int(generation), "index": int(index)}
     rec.update({k: d[k] for k in METRIC_FIELDS})
     rec["success"], rec["fell"] = int(bool(m.success)), int(bool(m.fell))
+    rec["detaches"] = int(bool(m.detaches))
+    rec["detach_risk"] = float(m.detach_risk)  # the objective's natural value (not a stored column)
     rec["clamped_targets"] = int(m.clamped_targets)
     rec["feasible"] = int(m.status == "ok" and cv <= 0.0)
     rec["wall_s"] = float(wall_s)

@@ -25,7 +25,8 @@ from modgait.problem.optimize_config import OptimizeConfig
 from modgait.problem.robustness import generation_seeds, share_quantile, statistic
 
 # Recorded metrics aggregated with the robust statistic, with the sense that is "worse" for each (True: higher)
-WORSE_HIGH = ("peak_load", "max_torque_nm", "max_connector_force_n", "max_bending_moment_nm", "ik_error_m")
+WORSE_HIGH = ("peak_load", "max_torque_nm", "max_connector_force_n", "max_bending_moment_nm", "ik_error_m",
+              "connector_utilisation")
 
 
 def robust_metrics(ms: Sequence[Metrics], cfg: OptimizeConfig) -> tuple[Metrics, list[float], dict[str, Any]]:
@@ -48,6 +49,8 @@ def robust_metrics(ms: Sequence[Metrics], cfg: OptimizeConfig) -> tuple[Metrics,
     upd["success"] = success >= share - 1e-12
     upd["fell"] = fell > 1.0 - share + 1e-12
     upd["torque_violation"], upd["cycle_violation"] = g_agg[0], g_agg[1]
+    if np.isfinite(upd["connector_utilisation"]):
+        upd["detaches"] = bool(upd["connector_utilisation"] > 1.0)
     statuses = Counter(m.status for m in ms if m.status != "ok")
     if np.mean(ok) < share - 1e-12:
         upd["status"] = statuses.most_common(1)[0][0]

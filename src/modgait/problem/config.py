@@ -76,13 +76,19 @@ class ProblemConfig(BaseModel):
 # Simulation settings added after results were first stored, with the value a result stored without them was
 # simulated with: a run store or trajectory file from before sim.contact used the reference contact model.
 STORED_SIM_DEFAULTS: dict[str, Any] = {"contact": "reference"}
+# Objective settings added after results were first stored, likewise: a result from before the connector constraint
+# was scored without it.
+STORED_OBJECTIVE_DEFAULTS: dict[str, Any] = {"connector_limit": False}
 
 
 def stored_problem(data: Any) -> Any:
     """A problem dict read back from a run store or a trajectory file, with the settings it predates set to what
-    it was simulated with (STORED_SIM_DEFAULTS), so that it still means the simulation that made its results."""
+    it was simulated and scored with (STORED_SIM_DEFAULTS, STORED_OBJECTIVE_DEFAULTS), so that it still means the
+    simulation that made its results."""
     if isinstance(data, dict) and isinstance(data.get("sim"), dict):
-        return {**data, "sim": {**STORED_SIM_DEFAULTS, **data["sim"]}}
+        data = {**data, "sim": {**STORED_SIM_DEFAULTS, **data["sim"]}}
+    if isinstance(data, dict) and isinstance(data.get("objectives"), dict):
+        data = {**data, "objectives": {**STORED_OBJECTIVE_DEFAULTS, **data["objectives"]}}
     return data
 
 

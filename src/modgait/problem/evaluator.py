@@ -48,6 +48,9 @@ def robot_geometry(robot: MultiBody, cfg: ProblemConfig) -> Geometry:
         step_edge_x_m=edge,
         step_height_m=cfg.terrain.step_height_m if cfg.terrain.kind == "step" else 0.0,
         foot_joint=tuple(joint_of_body[leg.foot_body] for leg in robot.legs),
+        joint_names=tuple(robot.joint_names()),
+        connectors=tuple(robot.connector_specs()),
+        connector_axes=tuple(j.connector_axis for j in robot.joints),
     )
 
 

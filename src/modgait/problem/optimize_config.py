@@ -10,17 +10,18 @@ from pydantic import BaseModel, Field, ValidationError, field_validator, model_v
 
 from modgait.core.errors import UserError
 from modgait.core.validation import STRICT, format_validation_error
-from modgait.objectives.table import OBJECTIVES, hv_reference
+from modgait.objectives.table import OBJECTIVE_NAMES, OBJECTIVES, hv_reference
 from modgait.problem.config import ConfigFile, GaitConfig, ProblemConfig, build_problem, read_config
 from modgait.problem.robustness import ROBUST_STATS, parse_stat
 
 DEFAULT_PATTERN = "tetrapod"  # `modgait optimize` default: hexapod, tetrapod, flat (docs/design.md)
-PAPER_POINTS = 91  # the paper's number of reference directions (12 partitions in 3-D, 90 in 2-D)
-DEFAULT_PARTITIONS = {3: 12, 2: 90}
+PAPER_POINTS = 91  # the paper's number of reference directions (12 partitions in 3-D, 90 in 2-D; 84 in 4-D)
+DEFAULT_PARTITIONS = {3: 12, 2: 90, 4: 6}  # 4 objectives (detach_risk beside the paper's): 84 directions
 # Metrics a user constraint may bound (numeric fields of modgait.objectives.metrics.Metrics).
 CONSTRAINT_METRICS = ("speed", "stability", "load", "peak_load", "max_torque_nm", "distance_x_m", "distance_y_m",
                       "max_connector_force_n", "max_bending_moment_nm", "clamped_targets", "cycles_evaluated",
-                      "period_s", "max_torque_startup_nm", "startup_slip_m", "stance_slip_m_s", "leg_contact_share")
+                      "period_s", "max_torque_startup_nm", "startup_slip_m", "stance_slip_m_s", "leg_contact_share",
+                      "connector_utilisation")
 # Settings that only decide where/how evaluations run, never what they return (a resume may change them).
 RUNTIME_FIELDS = ("runner", "workers", "scheduler", "dask_local", "task_timeout_s", "retries", "chunk",
                   "connect_timeout_s")
@@ -139,9 +140,9 @@ class OptimizeConfig(BaseModel):
         if len(self.objectives) < 2:
             raise UserError("objectives: NSGA-III needs at least two objectives; use e.g. --objectives speed,stability")
         for o in self.objectives:
-            if o not in OBJECTIVES:
+            if o not in OBJECTIVE_NAMES:
                 raise UserError(f"objectives: unknown objective '{o}'; use a comma-separated subset of "
-                                f"{','.join(OBJECTIVES)} (e.g. --objectives speed,stability)")
+                                f"{','.join(OBJECTIVE_NAMES)} (e.g. --objectives speed,stability)")
         if len(set(self.objectives)) != len(self.objectives):
             raise UserError(f"objectives: '{','.join(self.objectives)}' lists an objective twice")
         n_dirs = n_ref_dirs(len(self.objectives), self.partitions)

@@ -32,6 +32,7 @@ from modgait.core.validation import format_validation_error
 from modgait.gait.cycle import timing
 from modgait.gait.params import decode, variable_names
 from modgait.gait.timeline import targets_at
+from modgait.objectives.metrics import connector_series
 from modgait.problem.config import ProblemConfig, stored_problem
 from modgait.problem.evaluator import Evaluator, cached_evaluator
 from modgait.robot.assembly import build_robot
@@ -214,10 +215,11 @@ def control_targets(traj: Trajectory, n: int, dt: float, method: str = "cubic") 
 
 
 def demanded_torque(traj: Trajectory, method: str = "cubic") -> dict[str, Any]:
-    """Re-simulate the whole file on its robot and problem: the peak torque each joint demands, and whether it fell.
+    """Re-simulate the whole file on its robot and problem: the peak torque each joint demands, the peak
+    (dwell-filtered) utilisation of each joint's connector, and whether it fell.
 
-    Deploy's torque check (docs/safety.md) trusts this, not the file's recorded constraint. It covers every
-    sample after the settling (the ramp into the gait included, and cycles beyond the evaluated window); the
+    Deploy's torque and connector checks (docs/safety.md) trust this, not the file's recorded constraint. It covers
+    every sample after the settling (the ramp into the gait included, and cycles beyond the evaluated window); the
     settling itself is the simulation dropping the model onto the ground, which the real robot never does.
     The problem's torque limit does not enter (a limit above the motors' peak, which Evaluator refuses, is
     capped at the peak here: deploy compares the demand with the robot's own limits).
@@ -240,12 +242,16 @@ def demanded_torque(traj: Trajectory, method: str = "cubic") -> dict[str, Any]:
                         "check")
     e = ev.run_targets(control_targets(traj, n, dt, method), settle, traj.period_s, keep_trace=True)
     if e.trace is None or e.metrics.status != "ok":
-        return {"peak_torque_nm": [math.nan] * ev.robot.n_joints, "peak_time_s": [math.nan] * ev.robot.n_joints,
+        nans = [math.nan] * ev.robot.n_joints
+        return {"peak_torque_nm": nans, "peak_time_s": nans, "peak_utilisation": nans, "utilisation_time_s": nans,
                 "fell": True, "how": f"re-simulation failed ({e.metrics.status}: {e.metrics.message})"}
     tau = np.abs(e.trace.tau_demand[settle:])
+    util = connector_series(e.trace, ev.geometry)[settle:]
     t0 = float(traj.t_s[0])
     at_s = t0 + (np.argmax(tau, axis=0) + settle) * dt
     return {"peak_torque_nm": tau.max(axis=0).tolist(), "peak_time_s": at_s.tolist(),
+            "peak_utilisation": util.max(axis=0).tolist(),
+            "utilisation_time_s": (t0 + (np.argmax(util, axis=0) + settle) * dt).tolist(),
             "fell": bool(e.metrics.fell),
             "how": f"re-simulated in {cfg.engine} from {t0 + settle * dt:g} s to {t0 + (n - 1) * dt:g} s"}
 

@@ -20,13 +20,16 @@ from modgait.core.errors import UserError
 from modgait.core.jsonsafe import dumps, json_safe
 from modgait.core.validation import format_validation_error
 from modgait.gait.params import variable_names
+from modgait.objectives.table import derived_objectives
 from modgait.problem.config import ProblemConfig, stored_problem
 from modgait.problem.optimize_config import OptimizeConfig
 from modgait.robot.identity import check_robot_identity, legacy_toml_hash_matches
 from modgait.store.lock import RunLock
 from modgait.store.schema import (
+    ADDED_COLUMNS,
     BOOL_COLUMNS,
     EVAL_COLUMNS,
+    READABLE_VERSIONS,
     ROBUSTNESS_COLUMNS,
     ROBUSTNESS_SAMPLE_COLUMNS,
     RUN_FILE,
@@ -86,9 +89,11 @@ class RunStore:
         except sqlite3.DatabaseError as exc:
             self.conn.close()
             raise UserError(f"RUN: '{self.path}' is not a modgait run store ({exc})") from None
-        if version != SCHEMA_VERSION:
+        if version not in READABLE_VERSIONS:
             self.conn.close()
-            raise UserError(f"RUN: '{self.path}' has store schema {version}; this modgait reads {SCHEMA_VERSION}")
+            readable = ", ".join(str(v) for v in READABLE_VERSIONS)
+            raise UserError(f"RUN: '{self.path}' has store schema {version}; this modgait reads {readable}")
+        self.version = int(version)
         try:
             self._check_integrity()
         except BaseException:
@@ -204,17 +209,24 @@ class RunStore:
         rows = self.conn.execute("SELECT status, COUNT(*) FROM evaluations GROUP BY status ORDER BY status")
         return {str(s): int(n) for s, n in rows}
 
+    def _column(self, col: str) -> str:
+        """The SQL expression of a DataFrame column: NULL for a column the store's schema version predates."""
+        return "NULL" if ADDED_COLUMNS.get(col, 0) > self.version else f"e.{quote(sql_name(col))}"
+
     def _frame(self, where: str = "", args: Iterable[Any] = (), order: str = "e.eval_id",
                join: str = "") -> pd.DataFrame:
         cols = [c for c, _ in EVAL_COLUMNS] + self.variables()
-        select = ", ".join(f"e.{quote(sql_name(c))} AS {quote(c)}" for c in cols)
+        select = ", ".join(f"{self._column(c)} AS {quote(c)}" for c in cols)
         df = pd.read_sql_query(f"SELECT {select} FROM evaluations e {join} {where} ORDER BY {order}", self.conn,
                                params=tuple(args))
         for c in BOOL_COLUMNS:
             df[c] = df[c].astype(bool)
+        df["detaches"] = df["detaches"].astype("boolean")  # <NA> in a run made before the connector readouts
         for c, t in EVAL_COLUMNS:
             if t.startswith("REAL"):
                 df[c] = df[c].astype(float)
+        for objective, metric in derived_objectives().items():
+            df[objective] = df[metric]
         return df
 
     def evaluations(self, feasible_only: bool = False) -> pd.DataFrame:
@@ -284,9 +296,12 @@ class RunStore:
     def records(self, generation: int) -> list[dict[str, Any]]:
         """Raw stored rows of one generation (dicts keyed by DataFrame column), ordered by index."""
         cols = [c for c, _ in EVAL_COLUMNS] + self.variables()
-        sel = ", ".join(quote(sql_name(c)) for c in cols)
-        rows = self.conn.execute(f"SELECT {sel} FROM evaluations WHERE generation = ? ORDER BY idx", (generation,))
-        return [dict(zip(cols, r, strict=True)) for r in rows]
+        sel = ", ".join(self._column(c) for c in cols)
+        rows = self.conn.execute(f"SELECT {sel} FROM evaluations e WHERE generation = ? ORDER BY idx", (generation,))
+        out = [dict(zip(cols, r, strict=True)) for r in rows]
+        for rec in out:
+            rec.update({objective: rec[metric] for objective, metric in derived_objectives().items()})
+        return out
 
 
 class RunWriter(RunStore):
@@ -361,6 +376,9 @@ class RunWriter(RunStore):
     def commit_generation(self, generation: int, records: Sequence[dict[str, Any]], population: Sequence[int],
                           pareto: Sequence[int], stats: dict[str, Any], complete: bool) -> None:
         """Write one generation (its evaluations, NSGA-III's survivors, the Pareto set so far) in one transaction."""
+        if self.version != SCHEMA_VERSION:
+            raise UserError(f"RUN: '{self.path}' has store schema {self.version} (made before the connector "
+                            f"readouts); it can be read but not continued; fix: start a new run")
         cols = [c for c, _ in EVAL_COLUMNS] + self.variables()
         sql = (f"INSERT INTO evaluations ({', '.join(quote(sql_name(c)) for c in cols)}) "
                f"VALUES ({', '.join('?' * len(cols))})")

@@ -5,7 +5,8 @@ from __future__ import annotations
 import sqlite3
 from collections.abc import Sequence
 
-SCHEMA_VERSION = 2  # 2: start-up, fall and slip columns (the whole-cycle, start-up and fall scoring)
+SCHEMA_VERSION = 3  # 2: start-up, fall and slip columns (the whole-cycle, start-up and fall scoring); 3: connectors
+READABLE_VERSIONS = (2, 3)  # a version-2 run opens: its connector columns read as missing (NULL)
 RUN_FILE = "run.sqlite"
 TABLES = ("run", "evaluations", "generations", "population", "pareto")
 RUN_KEYS = ("schema_version", "problem", "optimize", "meta", "variables", "state")  # the rows of table `run`
@@ -37,6 +38,10 @@ EVAL_COLUMNS: tuple[tuple[str, str], ...] = (
     ("stance_slip_m_s", "REAL"),
     ("leg_contact_share", "REAL"),
     ("fall_violation", "REAL"),
+    ("connector_utilisation", "REAL"),
+    ("critical_connector", "TEXT"),
+    ("detaches", "INTEGER"),
+    ("detach_time_s", "REAL"),
     ("wall_s", "REAL"),
     ("metrics_json", "TEXT NOT NULL"),
     ("cv", "REAL NOT NULL"),
@@ -49,7 +54,11 @@ BOOL_COLUMNS = ("feasible", "success", "fell")
 METRIC_FIELDS = ("status", "speed", "stability", "load", "torque_violation", "success", "fell", "peak_load",
                  "max_torque_nm", "distance_x_m", "distance_y_m", "duration_s", "clamped_targets",
                  "max_connector_force_n", "max_bending_moment_nm", "max_torque_startup_nm", "startup_slip_m",
-                 "stance_slip_m_s", "leg_contact_share", "fall_violation", "message")
+                 "stance_slip_m_s", "leg_contact_share", "fall_violation", "connector_utilisation",
+                 "critical_connector", "detach_time_s", "message")
+# Columns added by a schema version, with the version: an older store has none of them (they read as NULL).
+ADDED_COLUMNS = {"connector_utilisation": 3, "critical_connector": 3, "detaches": 3, "detach_time_s": 3}
+
 
 
 def sql_name(col: str) -> str:

@@ -50,6 +50,7 @@ window.addEventListener('load', function () {
         });
         out.gait_bars = (document.getElementById('gait').data || []).length;
         out.load_points = ((document.getElementById('load').data || [])[0] || {x: []}).x.length;
+        out.utilisation_traces = (document.getElementById('utilisation').data || []).length;
         out.picks = __REQS__.map(function (q) {
           var r = window.modgait.pick(q);
           return r.error ? null : window.modgait.data.solutions[r.index].eval_id;

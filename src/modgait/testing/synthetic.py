@@ -51,6 +51,10 @@ def synthetic_front(n: int = 40, n_legs: int = 6, seed: int = 0, load_offset: fl
     df["fall_violation"] = np.where(df["fell"], rng.uniform(0.1, 1.5, n), 0.0)
     df["wall_s"] = 0.1
     df["metrics_json"] = [json.dumps({"fell_reason": ""}) for _ in range(n)]
+    df["connector_utilisation"] = rng.uniform(0.4, 1.2, n)  # drawn last: the columns above keep their values
+    df["critical_connector"] = [f"leg{1 + k % n_legs}_knee" for k in range(n)]
+    df["detaches"] = df["connector_utilisation"] > 1.0
+    df["detach_time_s"] = np.where(df["detaches"], 3.0, np.nan)
     return df
 
 
@@ -112,7 +116,9 @@ def synthetic_trajectory(
     )
 
 
-def unsimulated_feasibility(traj: Trajectory, torque_nm: float = 0.0) -> Feasibility:
-    """A Feasibility as if the trajectory had been re-simulated with this demand on every joint (link tests only)."""
+def unsimulated_feasibility(traj: Trajectory, torque_nm: float = 0.0, utilisation: float = 0.0) -> Feasibility:
+    """A Feasibility as if the trajectory had been re-simulated with this demand and this connector utilisation on
+    every joint (link tests only)."""
     n = traj.n_joints
-    return Feasibility((torque_nm,) * n, (0.0,) * n, False, "not simulated (test stand-in)")
+    return Feasibility((torque_nm,) * n, (0.0,) * n, False, "not simulated (test stand-in)", (utilisation,) * n,
+                       (0.0,) * n)
