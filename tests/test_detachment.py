@@ -71,6 +71,7 @@ def test_a_weak_leg_drops_off_and_the_hexapod_falls(tmp_path: Path) -> None:
                   **SHORT)
     rigid = evaluate_single(cfg)
     assert not rigid["fell"] and rigid["success"] and "detached_connectors" not in rigid
+    assert rigid["detaches"] and rigid["detach_time_s"] == 0.5  # the post-hoc check: they would open at 0.5 s
     out = evaluate_single(cfg, simulate_detachment=True)
     assert out["detached_connectors"] == [{"name": n, "time_s": 0.5} for n in ("leg3_yaw", "leg3_hip", "leg3_knee")]
     assert out["fell"] and not out["success"] and out["status"] == "ok"
@@ -114,17 +115,19 @@ def test_post_hoc_detach_time_is_the_simulated_opening(tmp_path: Path) -> None:
     checked = 0
     for x, e in zip(xs, rigid, strict=True):
         assert e.trace is not None and e.plan is not None
-        start = e.plan.schedule.n_settle
-        u = connector_utilisation(e.trace.joint_force, e.trace.joint_moment, axes, specs, e.trace.dt)
-        k = first_exceedance(u, start)
-        if k is None:
+        post_hoc = e.metrics.detach_time_s  # part 1's readout of the rigid evaluation
+        assert e.metrics.detaches == (post_hoc is not None)
+        if post_hoc is None:
             continue
+        u = connector_utilisation(e.trace.joint_force, e.trace.joint_moment, axes, specs, e.trace.dt)
+        k = first_exceedance(u, e.plan.schedule.n_settle)
+        assert k is not None and post_hoc == k * e.trace.dt
         sim, _ = run(ev, x, detach=True)
         assert sim.detached, "the post-hoc check says a lock opens; the simulation must open one"
         first = sim.detached[0]
-        assert abs(first["time_s"] - k * e.trace.dt) <= dwell  # the issue's bound ...
-        assert first["time_s"] == k * e.trace.dt  # ... and in fact the same sample
-        assert first["name"] == ev.robot.joints[int(np.argmax(u[k]))].name
+        assert abs(first["time_s"] - post_hoc) <= dwell  # the issue's bound ...
+        assert first["time_s"] == post_hoc  # ... and in fact the same sample
+        assert first["name"] == ev.robot.joints[int(np.argmax(u[k]))].name  # and the same lock
         checked += 1
     assert checked == 10
 
