@@ -46,6 +46,11 @@ def run(ev: Evaluator, x: np.ndarray | None = None, detach: bool = False):
                           keep_trace=True, startup_start=plan.schedule.n_settle, simulate_detachment=detach), plan
 
 
+def evaluate_rigid_trace(ev: Evaluator, plan) -> Trace:
+    """The rigid simulation's Trace of a plan (the evaluation's rollout)."""
+    return ev.backend.simulate([plan.q_target], [plan.schedule.walk_start], 1)[0]
+
+
 # ------------------------------------------------------------------------------------------------ detachment
 @pytest.mark.parametrize(("robot", "gait"), [("quadruped", "trot"), ("hexapod", "tripod")])
 def test_default_locks_do_not_open_and_nothing_changes(robot: str, gait: str) -> None:
@@ -75,17 +80,20 @@ def test_a_weak_leg_drops_off_and_the_hexapod_falls(tmp_path: Path) -> None:
     out = evaluate_single(cfg, simulate_detachment=True)
     assert out["detached_connectors"] == [{"name": n, "time_s": 0.5} for n in ("leg3_yaw", "leg3_hip", "leg3_knee")]
     assert out["fell"] and not out["success"] and out["status"] == "ok"
+    assert out["detach_time_s"] == 0.5  # the readout of the detaching run: its Trace holds the opening readings
     ev = Evaluator(cfg)
     plan = ev.plan(ev.default_x())
     start = plan.schedule.n_settle  # 0.5 s settle: the first sample a lock may open at
     got = simulate_detaching(ev.backend, plan.q_target, plan.schedule.walk_start, start)
     tr = got.trace
     assert ev.score_plan(tr, plan).to_dict() == {k: v for k, v in out.items() if k in ev.score_plan(tr, plan).to_dict()}
-    assert tr.lost is not None and not tr.lost[:start].any() and tr.lost[start:, 6:9].all()
+    # sample `start` is the instant they open at: its readings are the ones that opened them; lost from the next on
+    assert tr.lost is not None and not tr.lost[:start + 1].any() and tr.lost[start + 1:, 6:9].all()
     assert not tr.lost[:, :6].any() and not tr.lost[:, 9:].any()
-    assert tr.foot_contact[:start, 2].any() and not tr.foot_contact[start:, 2].any()  # not the robot's foot
+    assert tr.foot_contact[:start + 1, 2].any() and not tr.foot_contact[start + 1:, 2].any()  # not a foot of it
     assert abs(tr.foot_pos[-1, 2, 2] - 0.02) < 0.005  # ... though the lost foot (radius 2 cm) lies on the ground
-    assert np.all(tr.joint_force[start:, 6:9] == 0) and np.all(tr.tau_demand[start:, 6:9] == 0)
+    assert np.all(tr.joint_force[start + 1:, 6:9] == 0) and np.all(tr.tau_demand[start + 1:, 6:9] == 0)
+    assert np.array_equal(tr.joint_force[:start + 1], evaluate_rigid_trace(ev, plan).joint_force[:start + 1])
     # the robot's centre of mass is the attached modules' (the lost ones are no longer in the base's subtree)
     k = ev.cfg.sim.substeps
     i, state = got.state_after((tr.n_steps - 1) * k - 1)  # the state the last sample's sensors were read from
@@ -150,6 +158,14 @@ def test_going_back_to_the_opening_is_exact(tmp_path: Path, monkeypatch: pytest.
     for name in [*TRACE_ARRAYS, "lost"]:
         assert np.array_equal(getattr(chunked.trace, name), getattr(stepwise.trace, name)), name
     assert chunked.starts == stepwise.starts == [0, 168, 648]
+    # every decision was made on the readings the Trace holds: the post-hoc check of the detaching run's own Trace
+    # finds each lock's opening at the sample it opened
+    tr = chunked.trace
+    u = connector_utilisation(tr.joint_force, tr.joint_moment, ev.robot.connector_axes(), ev.robot.connector_specs(),
+                              tr.dt)
+    for d in chunked.detachments:
+        j = ev.robot.joint_names().index(d.name)
+        assert first_exceedance(u[:, j:j + 1], plan.schedule.n_settle) == d.step
 
 
 def test_an_opening_keeps_the_robot_as_it_was_and_the_lost_modules_momentum() -> None:

@@ -319,6 +319,7 @@ def simulate_detaching(backend: MujocoBackend, q_target: NDArray[np.float64], wa
 
     chunk = max(1, int(round(CHUNK_S / s.dt)))
     t = eval_from = 0
+    keep = -1  # a sample row not to overwrite (the opening sample's, when its step is simulated again)
     while t < n:
         t1 = min(n, t + chunk)
         var = seg.variant
@@ -328,7 +329,8 @@ def simulate_detaching(backend: MujocoBackend, q_target: NDArray[np.float64], wa
             data.ctrl[:] = command(row)
             mujoco.mj_step(seg.model, data)
             mujoco.mj_getState(seg.model, data, seg.native[i], _SPEC)
-            sens[row] = data.sensordata
+            if row != keep:
+                sens[row] = data.sensordata
             if var is None:
                 canon[row] = seg.native[i]
             else:  # the base model's layout: shared joints copied, a removed joint held still
@@ -337,7 +339,8 @@ def simulate_detaching(backend: MujocoBackend, q_target: NDArray[np.float64], wa
                 last_canon[off_v + var.v_dst] = data.qvel[var.v_src]
                 last_canon[off_v:off_v + m0.nv][~var.kept_dofs] = 0.0
                 canon[row] = last_canon
-        lost[t:t1] = lost_now
+        keep = -1
+        lost[eval_from:t1] = lost_now
         rows = sens[eval_from * k:t1 * k:k]  # sample t's sensors: the first physics step of control step t
         u = utilisation(resolve_wrench(rows[:, f_adr:f_adr + 3 * nj].reshape(-1, nj, 3),
                                        rows[:, m_adr:m_adr + 3 * nj].reshape(-1, nj, 3), axes), specs)
@@ -375,8 +378,9 @@ def simulate_detaching(backend: MujocoBackend, q_target: NDArray[np.float64], wa
         seg = _segment(vm, new, row0, n * k)
         segments.append(seg)
         data = new.data
-        t, eval_from = ts, ts + 1  # sample ts is simulated again with the locks open; its u stays the one that
-        # opened them
+        # step ts is simulated again with the locks open; sample ts itself (the instant they open at) keeps the
+        # readings that opened them, so the Trace's wrenches are the ones every decision was made on
+        t, eval_from, keep = ts, ts + 1, row0
     _collect(data, warnings)
     trace = backend._trace(canon, sens, q_target, n, walk_start, copy=True)
     trace.warnings.update(warnings)
