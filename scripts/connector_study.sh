@@ -21,13 +21,14 @@ pop=${POP:-91}
 gens=${GENERATIONS:-10}
 mkdir -p "$out"
 declare -A OBJ=([speed]=speed,stability [load]=speed,stability,load [detach]=speed,stability,detach_risk)
-for cell in tetrapod-flat tripod-step; do
-  gait=${cell%-*}; terrain=${cell#*-}
-  for arm in speed load detach; do
-    objectives=${OBJ[$arm]}
-    n_obj=$(tr ',' '\n' <<< "$objectives" | wc -l)
-    parts=$($PY -c "from modgait.problem.optimize_config import fit_partitions; print(fit_partitions($n_obj, $pop))")
-    for s in 1 2 3; do
+# Seeds outermost: an interrupted study has whole seeds of every cell and arm (each run is independent of the order).
+for s in ${SEEDS:-1 2 3}; do
+  for cell in tripod-step tetrapod-flat; do
+    gait=${cell%-*}; terrain=${cell#*-}
+    for arm in speed load detach; do
+      objectives=${OBJ[$arm]}
+      n_obj=$(tr ',' '\n' <<< "$objectives" | wc -l)
+      parts=$($PY -c "from modgait.problem.optimize_config import fit_partitions; print(fit_partitions($n_obj, $pop))")
       d="$out/$cell/$arm-s$s"
       if [ -f "$d/run.sqlite" ]; then
         $M resume "$d" --no-progress --json > "$d.json"
