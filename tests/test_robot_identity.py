@@ -5,11 +5,13 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 import subprocess
 from pathlib import Path
 
 import pytest
 
+import modgait
 from modgait.core.errors import UserError
 from modgait.problem.config import ProblemConfig
 from modgait.robot.identity import check_robot_identity, robot_identity
@@ -84,12 +86,18 @@ def test_run_keeps_its_robot_from_another_folder_and_refuses_an_edit(tmp_path: P
     assert res.returncode == 0, res.stderr
     traj = json.loads((b / "t.json").read_text())
     assert traj["robot"] == str(robot) and traj["extra"]["robot"]["sha256"] == meta["robot"]["sha256"]
+    run = modgait.load_run(a / "run")
+    with RunStore(a / "run") as st:
+        stored = st.solution(0).metrics
+    assert json.dumps(run.evaluate(0).metrics.to_dict()) == json.dumps(stored)  # the API re-simulates it exactly
 
-    # an edited extra catalogue (body 1.6 -> 20 kg) is another robot: export, resume and optimize refuse it
+    # an edited extra catalogue (body 1.6 -> 20 kg) is another robot: export, resume, optimize and the API refuse it
     (robot.parent / "extra.toml").write_text(EXTRA.replace("mass_kg = 1.6", "mass_kg = 20.0"))
     want = f"the extra catalogue '{robot.parent / 'extra.toml'}' changed"
     assert want in _error(_modgait(b, "export-trajectory", str(a / "run"), "--solution", "0", "-o", "u.json"))
     assert not (b / "u.json").exists()
+    with pytest.raises(UserError, match=re.escape(want)):
+        run.evaluate(0)
     assert want in _error(_modgait(a, "resume", "run", "--no-progress"))
     assert want in _error(_modgait(a, "optimize", "--robot", "in/r.toml", "--gait", "trot", "--pop", "4",
                                    "--partitions", "1", "--generations", "0", "--max-walk-s", "1", "--min-cycles",

@@ -19,23 +19,24 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pandas as pd
+from numpy.typing import NDArray
 
 from modgait.analysis.pareto import PickRequest, knee_index, pick
 from modgait.analysis.runs import RunData
 from modgait.analysis.runs import load_run as _load_run_data
 from modgait.core.errors import UserError
-from modgait.gait.params import check_in_bounds, parse_params, variable_names
 from modgait.objectives.metrics import Metrics
 from modgait.objectives.table import OBJECTIVES
 from modgait.problem.config import ProblemConfig, parse_problem
-from modgait.problem.evaluator import Evaluator
+from modgait.problem.evaluator import evaluate_one
 from modgait.problem.optimize_config import OptimizeConfig, fit_partitions, parse_optimize
 from modgait.robot.assembly import build_robot
 from modgait.sim.trace import Trace
+from modgait.solution.source import resolve_solution
 from modgait.store.runstore import RunStore
 
 __all__ = ["EvaluationResult", "Run", "evaluate", "load_run", "optimize", "problem_config"]
@@ -43,11 +44,15 @@ __all__ = ["EvaluationResult", "Run", "evaluate", "load_run", "optimize", "probl
 
 def problem_config(robot: str = "hexapod", gait: str = "tripod", terrain: str | dict[str, Any] = "flat", *,
             engine: str = "mujoco", phases: list[float] | None = None, sim: dict[str, Any] | None = None,
-            objective_settings: dict[str, Any] | None = None) -> ProblemConfig:
-    """A validated ProblemConfig: robot (preset or TOML path), gait pattern, terrain kind or table, engine,
-    and optional ``[sim]`` / ``[objectives]`` tables with the config file's keys, e.g. ``sim={"max_walk_s": 5}``,
-    ``objective_settings={"torque_max_nm": 10}``."""
+            objective_settings: dict[str, Any] | None = None,
+            package_path: Sequence[str | Path] = ()) -> ProblemConfig:
+    """A validated ProblemConfig: robot (preset, robot TOML or URDF path), gait pattern, terrain kind or table,
+    engine, and optional ``[sim]`` / ``[objectives]`` tables with the config file's keys, e.g.
+    ``sim={"max_walk_s": 5}``, ``objective_settings={"torque_max_nm": 10}``; package_path: a URDF robot's ROS
+    package folders (``--package-path``)."""
     data: dict[str, Any] = {"robot": robot, "engine": engine, "gait": {"pattern": gait}}
+    if package_path:
+        data["package_path"] = tuple(str(p) for p in package_path)
     if phases is not None:
         data["gait"]["phases"] = list(phases)
     data["terrain"] = {"kind": terrain} if isinstance(terrain, str) else dict(terrain)
@@ -67,6 +72,11 @@ class EvaluationResult:
     metrics: Metrics
     period_s: float
     trace: Trace | None = None
+    record: dict[str, Any] = field(default_factory=dict, repr=False)  # what `modgait evaluate --json` prints
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON object ``modgait evaluate --json`` prints for this gait (metrics, params, period_s, ...)."""
+        return dict(self.record)
 
     @property
     def objectives(self) -> dict[str, float]:
@@ -98,30 +108,38 @@ def build_weight(cfg: ProblemConfig) -> float:
 
 def evaluate(robot: str | ProblemConfig = "hexapod", gait: str = "tripod", terrain: str | dict[str, Any] = "flat",
              params: Mapping[str, float | Sequence[float]] | None = None, *, keep_trace: bool = False,
+             world_seed: int | None = None, simulate_detachment: bool = False,
              **problem_tables: Any) -> EvaluationResult:
-    """Simulate one gait and score it (``modgait evaluate``).
+    """Simulate one gait and score it: ``modgait evaluate`` (the same function, so the same numbers).
 
     `robot` is a preset / robot TOML path (then `gait`, `terrain` and the keyword tables of `problem_config()` build the
     problem) or a ready ProblemConfig. `params` overrides the mid-range gait: ``{"L": 0.2, "H": 0.15}``, one leg
-    ``{"L3": 0.1}``, or per-leg lists ``{"V": [...]}``.
+    ``{"L3": 0.1}``, or per-leg lists ``{"V": [...]}``. world_seed: simulate in that world of the problem's
+    [robustness] distribution (``--world-seed``); simulate_detachment: locks open (``--simulate-detachment``).
     """
     cfg = robot if isinstance(robot, ProblemConfig) else problem_config(robot, gait, terrain, **problem_tables)
-    ev = Evaluator(cfg)
-    x = ev.default_x()
-    if params:
-        expr = []  # the --set form, one exact repr per value (per-leg lists become L1=..., L2=...)
-        for k, v in params.items():
-            values = [v] if isinstance(v, int | float) else list(v)
-            expr += [f"{k}={float(values[0])!r}"] if len(values) == 1 else [
-                f"{k}{i + 1}={float(vi)!r}" for i, vi in enumerate(values)]
-        x = parse_params(ev.robot.n_legs, x, ",".join(expr), None)
-    check_in_bounds(x, cfg.gait.bounds, ev.pattern)
-    plan = ev.plan(x)
-    res = ev.run_targets(plan.q_target, plan.schedule.walk_start, plan.timing.period_s, plan.clamped,
-                         keep_trace=keep_trace, ik_error_m=plan.ik_error_m)
-    names = variable_names(ev.robot.n_legs)
-    return EvaluationResult(cfg, dict(zip(names, [float(v) for v in x], strict=True)), res.metrics,
-                            plan.timing.period_s, res.trace)
+    return _evaluate(cfg, _set_expr(params), None, keep_trace, world_seed, simulate_detachment)
+
+
+def _set_expr(params: Mapping[str, float | Sequence[float]] | None) -> str | None:
+    """`params` in the --set form, one exact repr per value (per-leg lists become L1=..., L2=...)."""
+    expr: list[str] = []
+    for k, v in (params or {}).items():
+        values = [v] if isinstance(v, int | float) else list(v)
+        expr += [f"{k}={float(values[0])!r}"] if len(values) == 1 else [
+            f"{k}{i + 1}={float(vi)!r}" for i, vi in enumerate(values)]
+    return ",".join(expr) or None
+
+
+def _evaluate(cfg: ProblemConfig, set_expr: str | None, x: NDArray[np.float64] | None, keep_trace: bool,
+              world_seed: int | None, simulate_detachment: bool) -> EvaluationResult:
+    """EvaluationResult of `modgait evaluate`'s own function (evaluate_one) and its record."""
+    one = evaluate_one(cfg, set_expr, keep_trace=keep_trace, world_seed=world_seed,
+                       simulate_detachment=simulate_detachment, x=x)
+    rec = one.record
+    params = cast(dict[str, float], rec["params"])
+    return EvaluationResult(cfg, dict(params), one.evaluation.metrics, float(cast(float, rec["period_s"])),
+                            one.evaluation.trace, rec)
 
 
 @dataclass
@@ -167,9 +185,10 @@ class Run:
         return dict(zip(self.variables, [float(v) for v in sol.x], strict=True))
 
     def evaluate(self, eval_id: int, keep_trace: bool = False) -> EvaluationResult:
-        """Re-simulate one solution of the run on the run's problem."""
-        p = self.params(eval_id)
-        return evaluate(self.problem, params=p, keep_trace=keep_trace)
+        """Re-simulate one solution of the run on the run's problem (refused, as by ``modgait render RUN
+        --solution ID``, when the run's robot TOML or catalogue has changed since)."""
+        src = resolve_solution(self.path, int(eval_id), lambda: self.problem)
+        return _evaluate(src.cfg, None, src.x, keep_trace, None, False)
 
 
 def optimize(robot: str | OptimizeConfig = "hexapod", gait: str = "tetrapod", terrain: str | dict[str, Any] = "flat",

@@ -253,6 +253,15 @@ class Evaluator:
                                            worlds=[world])[0]
         return result
 
+    def run_plan(self, plan: JointPlan, keep_trace: bool = False, world_seed: int | None = None,
+                 simulate_detachment: bool = False) -> Evaluation:
+        """Simulate and score one planned gait (run_targets with the plan's windows: its walk, its start-up, which
+        the torque constraint, the fall check and the connectors cover, its period, clamped targets and IK error)."""
+        return self.run_targets(plan.q_target, plan.schedule.walk_start, plan.timing.period_s, plan.clamped,
+                                keep_trace=keep_trace, startup_start=plan.schedule.n_settle,
+                                ik_error_m=plan.ik_error_m, world_seed=world_seed,
+                                simulate_detachment=simulate_detachment)
+
     def _run_detaching(self, q: NDArray[np.float64], walk_start: int, period_s: float | None, clamped: int,
                        keep_trace: bool, startup_start: int | None, ik_error_m: float,
                        world: World | None) -> Evaluation:
@@ -294,26 +303,35 @@ EVAL_JSON_KEYS = ("speed", "stability", "load", "peak_load", "max_torque_nm", "m
                   "distance_x_m", "distance_y_m", "duration_s", "status", "clamped_targets", "ik_error_m")
 
 
-def evaluate_single(cfg: ProblemConfig, set_expr: str | None = None, params_path: str | None = None,
-                    stand: bool = False, stand_s: float = 5.0, world_seed: int | None = None,
-                    simulate_detachment: bool = False) -> dict[str, object]:
-    """Evaluate one gait (mid-range default, overridden by a params file and --set) or a standing trial.
+@dataclass
+class SingleEvaluation:
+    """One gait (or standing trial) evaluated as ``modgait evaluate`` does: its Evaluation and the JSON it prints."""
 
-    world_seed: simulate it in that world of the problem's [robustness] distribution (the output says which);
-    simulate_detachment: locks open in the simulation (`detached_connectors` lists them).
+    evaluation: Evaluation
+    record: dict[str, object]  # the object `modgait evaluate --json` prints
+
+
+def evaluate_one(cfg: ProblemConfig, set_expr: str | None = None, params_path: str | None = None,
+                 stand: bool = False, stand_s: float = 5.0, world_seed: int | None = None,
+                 simulate_detachment: bool = False, keep_trace: bool = False,
+                 x: NDArray[np.float64] | None = None) -> SingleEvaluation:
+    """Evaluate one gait or a standing trial: the one path of ``modgait evaluate`` and ``modgait.evaluate()``.
+
+    The gait is `x` (default: the mid-range gait) overridden by a params file and --set; world_seed: simulate it
+    in that world of the problem's [robustness] distribution (the record says which); simulate_detachment: locks
+    open in the simulation (`detached_connectors` lists them); keep_trace: keep the gait's trace (a standing
+    trial always keeps it).
     """
     ev = Evaluator(cfg)
-    x: NDArray[np.float64] | None = None
     plan: JointPlan | None = None
     if stand:
         result = ev.stand(stand_s, world_seed, simulate_detachment)
     else:
-        x = parse_params(ev.robot.n_legs, ev.default_x(), set_expr, Path(params_path) if params_path else None)
+        base = ev.default_x() if x is None else np.asarray(x, dtype=float)
+        x = parse_params(ev.robot.n_legs, base, set_expr, Path(params_path) if params_path else None)
         check_in_bounds(x, cfg.gait.bounds, ev.pattern)
         plan = ev.plan(x)
-        result = ev.run_targets(plan.q_target, plan.schedule.walk_start, plan.timing.period_s, plan.clamped,
-                                startup_start=plan.schedule.n_settle, ik_error_m=plan.ik_error_m,
-                                world_seed=world_seed, simulate_detachment=simulate_detachment)
+        result = ev.run_plan(plan, keep_trace, world_seed, simulate_detachment)
     d = result.metrics.to_dict()
     out: dict[str, object] = {k: d[k] for k in EVAL_JSON_KEYS}
     out.update({k: v for k, v in d.items() if k not in out})
@@ -327,4 +345,11 @@ def evaluate_single(cfg: ProblemConfig, set_expr: str | None = None, params_path
         out["world"] = world.describe()
     if simulate_detachment:
         out["detached_connectors"] = result.detached or []
-    return out
+    return SingleEvaluation(result, out)
+
+
+def evaluate_single(cfg: ProblemConfig, set_expr: str | None = None, params_path: str | None = None,
+                    stand: bool = False, stand_s: float = 5.0, world_seed: int | None = None,
+                    simulate_detachment: bool = False) -> dict[str, object]:
+    """The JSON object ``modgait evaluate --json`` prints for one gait or a standing trial (see evaluate_one)."""
+    return evaluate_one(cfg, set_expr, params_path, stand, stand_s, world_seed, simulate_detachment).record
