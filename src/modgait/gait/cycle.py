@@ -58,10 +58,13 @@ def foot_offsets(
     s = tm.swing_frac[None, :]
     L = p.stride_m[None, :]
     swing = in_swing(psi, tm.swing_frac)
-    u = np.clip((psi - (1.0 - s)) / s, 0.0, 1.0)
-    stance_x = L / 2 - L * psi / (1.0 - s)
-    share, swing_z = swing_profile(u, p.swing_height_m)
     off = np.zeros(psi.shape + (3,))
-    off[..., 0] = np.where(swing, -L / 2 + L * share, stance_x)
-    off[..., 2] = np.where(swing, swing_z, 0.0)
+    off[..., 0] = L / 2 - L * psi / (1.0 - s)  # stance
+    # the swing profile only where a leg swings (its sin and cos are most of the cost; same values per sample)
+    at, leg = np.nonzero(swing)
+    s_sw, L_sw = tm.swing_frac[leg], p.stride_m[leg]
+    u = np.clip((psi[at, leg] - (1.0 - s_sw)) / s_sw, 0.0, 1.0)
+    share, swing_z = swing_profile(u, p.swing_height_m)
+    off[at, leg, 0] = -L_sw / 2 + L_sw * share
+    off[at, leg, 2] = swing_z
     return off, swing

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from modgait.gait.cycle import Timing, foot_offsets, timing
+from modgait.gait.cycle import Timing, in_swing, leg_phase, timing
 from modgait.gait.ik import ik_error_p99
 from modgait.gait.params import GaitParams
 from modgait.gait.patterns import Pattern
@@ -97,5 +97,7 @@ def plan_joints(robot: MultiBody, pattern: Pattern, p: GaitParams, sched: Schedu
     """Joint targets on the control grid: stand, step into the gait, then walk (timeline.targets_at, sampled)."""
     t = np.arange(sched.n_steps, dtype=np.float64) * sched.dt
     q, clamped, error = targets_at(robot, pattern, p, t, sched.timeline(), q_stand)
-    _, swing = foot_offsets(np.arange(sched.n_walk, dtype=np.float64) * sched.dt, p, pattern)
-    return JointPlan(q, swing, int(clamped.sum()), sched, timing(p), ik_error_p99(error))
+    tm = timing(p)
+    psi = leg_phase(np.arange(sched.n_walk, dtype=np.float64) * sched.dt, tm.period_s, np.asarray(pattern.phases))
+    swing = in_swing(psi, tm.swing_frac)  # the swing mask of foot_offsets, without its foot paths
+    return JointPlan(q, swing, int(clamped.sum()), sched, tm, ik_error_p99(error))

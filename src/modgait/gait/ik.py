@@ -8,7 +8,8 @@ distance between planned and reached foot is returned for every target (a record
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from collections.abc import Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,14 +22,57 @@ _EPS = 1e-4
 REACH_TOL_M = 1e-4  # a numerically solved target counts as reached (not clamped) within this distance
 
 
-def base_to_leg(leg: LegKinematics, p_base: NDArray[np.float64]) -> NDArray[np.float64]:
+F64 = NDArray[np.float64]
+Xyz = tuple[F64, F64, F64]  # the three components of points or joint angles, each (...,) (contiguous, fast)
+
+
+class _Legs(NamedTuple):
+    """Constants of yaw-pitch-pitch legs: floats for one leg, or (n_legs, 1) columns for (legs, time) arrays, so that
+    one numpy expression solves every leg (time the long, contiguous axis). Each element is computed with the same
+    operations either way, so the results are the same to the bit."""
+
+    cos_yaw: Any
+    sin_yaw: Any
+    mount: Any  # (3,) or (n_legs, 3)
+    coxa: Any
+    femur: Any
+    tibia: Any
+    femur2: Any  # femur ** 2, tibia ** 2 and 2 femur tibia, as Python computes them for one leg
+    tibia2: Any
+    two_ft: Any
+
+    @staticmethod
+    def of(legs: Sequence[LegKinematics]) -> _Legs:
+        """The constants of `legs` stacked into (n_legs, 1) columns (mount: (n_legs, 3)), for (legs, time) arrays."""
+        cols = [_Legs.one(leg) for leg in legs]
+        k = [np.array([c[f] for c in cols]) for f in range(len(_Legs._fields))]
+        return _Legs(*(v if f == "mount" else v[:, None] for f, v in zip(_Legs._fields, k, strict=True)))
+
+    @staticmethod
+    def one(leg: LegKinematics) -> _Legs:
+        """The constants of one leg."""
+        lf, lt = leg.femur_m, leg.tibia_m
+        return _Legs(np.cos(leg.mount_yaw_rad), np.sin(leg.mount_yaw_rad), np.asarray(leg.mount_pos), leg.coxa_m,
+                     lf, lt, lf**2, lt**2, 2 * lf * lt)
+
+
+def _split(v: F64) -> Xyz:
+    return v[..., 0], v[..., 1], v[..., 2]
+
+
+def _to_leg(c: Any, s: Any, mount: Any, p_base: Xyz | F64) -> Xyz:
+    """The leg frame of points: components (x, y, z) of p_base minus the mount's, turned by the mount's yaw."""
+    d0, d1, d2 = (p_base[k] - mount[k] for k in range(3))
+    return c * d0 + s * d1, -s * d0 + c * d1, d2
+
+
+def base_to_leg(leg: LegKinematics, p_base: F64) -> F64:
     """Foot positions (..., 3) in the base frame to the leg frame (origin on the yaw axis, x outward)."""
-    c, s = np.cos(leg.mount_yaw_rad), np.sin(leg.mount_yaw_rad)
-    d = p_base - np.asarray(leg.mount_pos)
-    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1], d[..., 2]], axis=-1)
+    return np.stack(_to_leg(np.cos(leg.mount_yaw_rad), np.sin(leg.mount_yaw_rad), leg.mount_pos, _split(p_base)),
+                    axis=-1)
 
 
-def leg_to_base(leg: LegKinematics, p_leg: NDArray[np.float64]) -> NDArray[np.float64]:
+def leg_to_base(leg: LegKinematics, p_leg: F64) -> F64:
     """Inverse of base_to_leg."""
     c, s = np.cos(leg.mount_yaw_rad), np.sin(leg.mount_yaw_rad)
     x = c * p_leg[..., 0] - s * p_leg[..., 1] + leg.mount_pos[0]
@@ -36,40 +80,48 @@ def leg_to_base(leg: LegKinematics, p_leg: NDArray[np.float64]) -> NDArray[np.fl
     return np.stack([x, y, p_leg[..., 2] + leg.mount_pos[2]], axis=-1)
 
 
-def leg_fk(leg: LegKinematics, q: NDArray[np.float64]) -> NDArray[np.float64]:
+def leg_fk(leg: LegKinematics, q: F64) -> F64:
     """Foot centre in the leg frame for joint angles q (..., 3) = (yaw, hip, knee); positive pitch lifts."""
-    yaw, a1, a2 = q[..., 0], q[..., 1], q[..., 2]
-    rho = leg.coxa_m + leg.femur_m * np.cos(a1) + leg.tibia_m * np.cos(a1 + a2)
-    z = leg.femur_m * np.sin(a1) + leg.tibia_m * np.sin(a1 + a2)
-    return np.stack([rho * np.cos(yaw), rho * np.sin(yaw), z], axis=-1)
+    return np.stack(_fk(_Legs.one(leg), *_split(q)), axis=-1)
+
+
+def _fk(k: _Legs, yaw: F64, a1: F64, a2: F64) -> Xyz:
+    rho = k.coxa + k.femur * np.cos(a1) + k.tibia * np.cos(a1 + a2)
+    z = k.femur * np.sin(a1) + k.tibia * np.sin(a1 + a2)
+    return rho * np.cos(yaw), rho * np.sin(yaw), z
 
 
 def leg_ik(
-    leg: LegKinematics, p_leg: NDArray[np.float64], ranges: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    leg: LegKinematics, p_leg: F64, ranges: F64
+) -> tuple[F64, NDArray[np.bool_]]:
     """Joint angles (..., 3) reaching foot positions (..., 3) in the leg frame, knee above the foot.
 
     Unreachable targets (outside the femur/tibia annulus or the joint ranges `ranges` (3, 2)) are clamped
     to the workspace; the returned mask marks them.
     """
-    x, y, z = p_leg[..., 0], p_leg[..., 1], p_leg[..., 2]
+    q, clamped = _ik(_Legs.one(leg), _split(p_leg), ranges[:, 0], ranges[:, 1])
+    return np.stack(q, axis=-1), clamped
+
+
+def _ik(k: _Legs, p_leg: Xyz, lo: F64, hi: F64) -> tuple[Xyz, NDArray[np.bool_]]:
+    """leg_ik for the legs of k; lo, hi: the joint ranges per joint, (3,) or (3, n_legs, 1)."""
+    x, y, z = p_leg
     yaw = np.arctan2(y, x)
-    rho = np.hypot(x, y) - leg.coxa_m
-    lf, lt = leg.femur_m, leg.tibia_m
+    rho = np.hypot(x, y) - k.coxa
+    lf, lt = k.femur, k.tibia
     d = np.hypot(rho, z)
     dmin, dmax = abs(lf - lt) + _EPS, lf + lt - _EPS
     dc = np.clip(d, dmin, dmax)
     clamped = (d < dmin) | (d > dmax)
     scale = np.where(d > 0, dc / np.maximum(d, 1e-12), 1.0)
     rho, z = rho * scale, z * scale
-    cos2 = np.clip((dc**2 - lf**2 - lt**2) / (2 * lf * lt), -1.0, 1.0)
+    cos2 = np.clip((dc**2 - k.femur2 - k.tibia2) / k.two_ft, -1.0, 1.0)
     a2 = -np.arccos(cos2)
     a1 = np.arctan2(z, rho) - np.arctan2(lt * np.sin(a2), lf + lt * np.cos(a2))
-    q = np.stack([yaw, a1, a2], axis=-1)
-    lo, hi = ranges[:, 0], ranges[:, 1]
-    out = (q < lo) | (q > hi)
-    clamped = clamped | out.any(axis=-1)
-    return np.clip(q, lo, hi), clamped
+    q = (yaw, a1, a2)
+    for j in range(3):
+        clamped |= (q[j] < lo[j]) | (q[j] > hi[j])
+    return (np.clip(yaw, lo[0], hi[0]), np.clip(a1, lo[1], hi[1]), np.clip(a2, lo[2], hi[2])), clamped
 
 
 class IKSolution(NamedTuple):
@@ -84,6 +136,24 @@ def _numeric_legs(robot: MultiBody) -> list[int]:
     return [i for i, leg in enumerate(robot.legs) if not leg.analytic]
 
 
+def _solve_analytic(robot: MultiBody, analytic: list[int], feet_base: F64, q: F64, clamped: NDArray[np.bool_],
+                    error: F64) -> None:
+    """robot_ik of the analytic legs, all in one expression over (legs, time): fills their columns of q, clamped
+    and error."""
+    legs = [robot.legs[i] for i in analytic]
+    k = _Legs.of(legs)
+    ranges = np.array([[robot.joints[j].range_rad for j in leg.joint_ids] for leg in legs])  # (L, 3, 2)
+    lo, hi = ranges[..., 0].T[..., None], ranges[..., 1].T[..., None]  # (3, L, 1)
+    feet = np.ascontiguousarray(feet_base[:, analytic, :].transpose(2, 1, 0))  # (3, L, T)
+    target = _to_leg(k.cos_yaw, k.sin_yaw, k.mount.T[..., None], feet)
+    qa, ca = _ik(k, target, lo, hi)
+    clamped[:, analytic] = ca.T
+    for j in range(3):
+        q[:, [leg.joint_ids[j] for leg in legs]] = qa[j].T
+    e = [a - b for a, b in zip(_fk(k, *qa), target, strict=True)]
+    error[:, analytic] = np.sqrt((e[0] * e[0] + e[1] * e[1]) + e[2] * e[2]).T  # np.linalg.norm's sum order
+
+
 def robot_ik(robot: MultiBody, feet_base: NDArray[np.float64],
              q_stand: NDArray[np.float64] | None = None) -> IKSolution:
     """Joint targets (T, n_joints) for foot centres (T, n_legs, 3) in the base frame, in time order.
@@ -94,15 +164,9 @@ def robot_ik(robot: MultiBody, feet_base: NDArray[np.float64],
     q = np.zeros((t, robot.n_joints))
     clamped = np.zeros((t, robot.n_legs), dtype=bool)
     error = np.zeros((t, robot.n_legs))
-    for i, leg in enumerate(robot.legs):  # loop over legs (few), vectorised over time
-        if not leg.analytic:
-            continue
-        ranges = np.array([robot.joints[j].range_rad for j in leg.joint_ids])
-        target = base_to_leg(leg, feet_base[:, i, :])
-        qi, ci = leg_ik(leg, target, ranges)
-        q[:, list(leg.joint_ids)] = qi
-        clamped[:, i] = ci
-        error[:, i] = np.linalg.norm(leg_fk(leg, qi) - target, axis=-1)
+    analytic = [i for i, leg in enumerate(robot.legs) if leg.analytic]
+    if analytic:
+        _solve_analytic(robot, analytic, feet_base, q, clamped, error)
     numeric = _numeric_legs(robot)
     if numeric:
         stand = standing_pose(robot) if q_stand is None else np.asarray(q_stand, dtype=float)

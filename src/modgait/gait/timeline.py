@@ -43,9 +43,9 @@ def targets_at(robot: MultiBody, pattern: Pattern, p: GaitParams, t: NDArray[np.
     t = np.asarray(t, dtype=float)
     stand_feet = np.array([leg.stand_foot_base for leg in robot.legs])
     gait_off, _ = foot_offsets(t - tl.walk_start_s, p, pattern)
-    off = tl.startup.offsets(t - tl.startup_start_s, gait_off)
-    walk = t >= tl.walk_start_s
-    off = np.where(walk[:, None, None], gait_off, off)
+    pre = t < tl.walk_start_s  # the start-up's offsets are needed only before the walk (the gait's from then on)
+    off = gait_off.copy()
+    off[pre] = tl.startup.offsets(t[pre] - tl.startup_start_s, gait_off[pre])
     stand = standing_pose(robot) if q_stand is None else q_stand
     q, clamped, error = robot_ik(robot, stand_feet[None] + off, stand)
     settle = t < tl.settle_s

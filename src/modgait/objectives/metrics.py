@@ -12,7 +12,7 @@ from modgait.core.validation import STRICT
 from modgait.objectives.support import project_along_gravity, signed_distance
 from modgait.objectives.table import OBJECTIVES, failed_value, sign
 from modgait.robot.connector import ConnectorSpec, connector_utilisation, first_exceedance
-from modgait.sim.trace import Trace, quat_to_mat
+from modgait.sim.trace import Trace, quat_to_mat, quat_to_rows
 from modgait.terrain.terrain import TerrainConfig
 
 PEAK_PERCENTILE = 99.0  # robust peak statistic (touch-down spikes are time-step artefacts, see docs)
@@ -197,13 +197,24 @@ def contact_slip_velocity(tr: Trace, geo: Geometry, sl: slice,
     foot is in contact at both samples, pressing on the ground with at least `min_load_n`.
     """
     p = tr.foot_pos[sl]
-    rot = quat_to_mat(tr.joint_quat[sl][:, list(geo.foot_joint)])
-    v = (p[1:, :, :2] - p[:-1, :, :2]) / tr.dt
-    d = np.einsum("tlij,tlkj->tlik", rot[1:], rot[:-1])  # R_{t+1} R_t^T: the rotation over one sample
-    wx = 0.5 * (d[..., 2, 1] - d[..., 1, 2]) / tr.dt
-    wy = 0.5 * (d[..., 0, 2] - d[..., 2, 0]) / tr.dt
+    quat = tr.joint_quat[sl][:, list(geo.foot_joint)]
+    rot = quat_to_rows(quat[..., 0], quat[..., 1], quat[..., 2], quat[..., 3])  # R_t[i][j], each (T, n_legs)
+
+    def d(i: int, k: int) -> np.ndarray:
+        """Entry (i, k) of R_{t+1} R_t^T (the rotation over one sample): row i of R_{t+1} . row k of R_t.
+
+        Only four of the nine entries are needed, so they are computed alone (they were einsum's); the three
+        products are summed in the order numpy's einsum sums them here, (x0 y0 + x2 y2) + x1 y1 (its SIMD
+        reduction), so the values are the same to the bit.
+        """
+        a, b = rot[i], rot[k]
+        return (a[0][1:] * b[0][:-1] + a[2][1:] * b[2][:-1]) + a[1][1:] * b[1][:-1]
+
+    wx = 0.5 * (d(2, 1) - d(1, 2)) / tr.dt
+    wy = 0.5 * (d(0, 2) - d(2, 0)) / tr.dt
     r = geo.foot_radius_m
-    slip = np.stack([v[..., 0] - r * wy, v[..., 1] + r * wx], axis=-1)  # omega x (-r z) = (-r wy, r wx)
+    vx, vy = (p[1:, :, 0] - p[:-1, :, 0]) / tr.dt, (p[1:, :, 1] - p[:-1, :, 1]) / tr.dt
+    slip = np.stack([vx - r * wy, vy + r * wx], axis=-1)  # omega x (-r z) = (-r wy, r wx)
     c = tr.foot_contact[sl] & (-tr.foot_force[sl][..., 2] >= min_load_n)  # foot_force: of the foot on the ground
     return slip, c[1:] & c[:-1]
 

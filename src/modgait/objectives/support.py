@@ -12,17 +12,6 @@ from scipy.spatial import ConvexHull
 _EPS = 1e-9
 
 
-def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-
-
-def _segment_distance(p: NDArray[np.float64], a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    ab = b - a
-    denom = np.maximum((ab * ab).sum(-1), _EPS)
-    s = np.clip(((p - a) * ab).sum(-1) / denom, 0.0, 1.0)
-    return np.asarray(np.linalg.norm(p - (a + s[..., None] * ab), axis=-1))
-
-
 def signed_distance(point: NDArray[np.float64], feet: NDArray[np.float64],
                     contact: NDArray[np.bool_]) -> NDArray[np.float64]:
     """Signed distance (T,) of 2-D points (T, 2) to the convex hull of the feet in contact (T, n, 2).
@@ -31,33 +20,57 @@ def signed_distance(point: NDArray[np.float64], feet: NDArray[np.float64],
     fewer than 3 non-collinear contacts the hull is a segment or a point and the distance is <= 0. With no
     contact at all the distance is minus the distance to the nearest foot.
 
-    Written by hand because the hull changes every sample: all leg pairs are tested as hull edges at once
-    (n is small), which keeps the whole trace one numpy expression instead of a Python loop over time.
+    Written by hand because the hull changes every sample: every pair of feet in contact is tested as a hull
+    edge at once (n is small), which keeps the whole trace a few numpy expressions instead of a Python loop over
+    time. Only what a sample's answer needs is computed (pairs of feet both in contact; the distance to the
+    hull only for samples outside it), on x and y components separately; each value is the same expression
+    as in the all-pairs form, so the result does not depend on which samples are computed together.
     """
     t, n, _ = feet.shape
     pairs = np.array(list(combinations(range(n), 2)))
-    a, b = feet[:, pairs[:, 0]], feet[:, pairs[:, 1]]  # (T, P, 2)
+    fx, fy = feet[..., 0], feet[..., 1]  # (T, n)
+    px, py = point[:, 0], point[:, 1]
     both = contact[:, pairs[:, 0]] & contact[:, pairs[:, 1]]  # (T, P)
-    e = b - a
-    elen = np.maximum(np.linalg.norm(e, axis=-1), _EPS)
-    side = _cross(e[:, :, None, :], feet[:, None, :, :] - a[:, :, None, :]) / elen[..., None]  # (T, P, n)
-    side = np.where(contact[:, None, :], side, 0.0)
+    # the pairs of feet in contact: is the line through them an edge of the hull (the others all on one side)?
+    tt, pp = np.nonzero(both)
+    i, j = pairs[pp, 0], pairs[pp, 1]
+    ax, ay = fx[tt, i], fy[tt, i]
+    ex, ey = fx[tt, j] - ax, fy[tt, j] - ay
+    e2 = ex * ex + ey * ey
+    elen = np.maximum(np.sqrt(e2), _EPS)
+    side = (ex[:, None] * (fy[tt] - ay[:, None]) - ey[:, None] * (fx[tt] - ax[:, None])) / elen[:, None]  # (K, n)
+    on = contact[tt]
     tol = 1e-7
-    pos = (side > tol).any(-1)
-    neg = (side < -tol).any(-1)
-    edge = both & (pos ^ neg)  # all other contacts strictly on one side (and at least one off the line)
+    pos = ((side > tol) & on).any(-1)
+    neg = ((side < -tol) & on).any(-1)
+    edge_k = pos ^ neg  # all other contacts strictly on one side (and at least one off the line)
     interior = np.where(pos, 1.0, -1.0)
-    dline = interior * _cross(e, point[:, None, :] - a) / elen  # positive towards the interior
-    has_area = edge.any(-1)
-    inside = has_area & np.all(np.where(edge, dline >= 0, True), axis=-1)
-    d_in = np.where(edge, dline, np.inf).min(-1)
-    seg = np.where(both, _segment_distance(point[:, None, :], a, b), np.inf).min(-1)
-    pt_all = np.linalg.norm(feet - point[:, None, :], axis=-1)
-    pt = np.where(contact, pt_all, np.inf).min(-1)
-    d_out = np.minimum(seg, pt)
-    none = ~contact.any(-1)
-    d_out = np.where(none, pt_all.min(-1), d_out)
-    return np.asarray(np.where(inside, d_in, -d_out))
+    dline = interior * (ex * (py[tt] - ay) - ey * (px[tt] - ax)) / elen  # positive towards the interior
+    edge = np.zeros(both.shape, dtype=bool)
+    edge[tt, pp] = edge_k
+    behind = np.zeros(both.shape, dtype=bool)  # an edge line the point is not on the inner side of
+    behind[tt, pp] = edge_k & ~(dline >= 0)
+    d_edge = np.full(both.shape, np.inf)
+    d_edge[tt, pp] = np.where(edge_k, dline, np.inf)
+    inside = edge.any(-1) & ~behind.any(-1)
+    out = np.where(inside, d_edge.min(-1), 0.0)
+    # outside: the distance to the nearest segment between feet in contact or foot in contact
+    rows = np.asarray(~inside)
+    if rows.any():
+        k = rows[tt]
+        tk = tt[k]
+        s_ = np.clip(((px[tk] - ax[k]) * ex[k] + (py[tk] - ay[k]) * ey[k]) / np.maximum(e2[k], _EPS), 0.0, 1.0)
+        dx, dy = px[tk] - (ax[k] + s_ * ex[k]), py[tk] - (ay[k] + s_ * ey[k])
+        seg = np.full(both.shape, np.inf)
+        seg[tk, pp[k]] = np.sqrt(dx * dx + dy * dy)
+        r = np.flatnonzero(rows)
+        gx, gy = fx[r] - px[r, None], fy[r] - py[r, None]
+        pt_all = np.sqrt(gx * gx + gy * gy)  # (R, n)
+        pt = np.where(contact[r], pt_all, np.inf).min(-1)
+        d_out = np.minimum(seg[r].min(-1), pt)
+        d_out = np.where(~contact[r].any(-1), pt_all.min(-1), d_out)
+        out[r] = -d_out
+    return np.asarray(out)
 
 
 def inscribed_radius(points: NDArray[np.float64]) -> float:

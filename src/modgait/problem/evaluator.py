@@ -118,7 +118,7 @@ class Evaluator:
     def plan(self, x: NDArray[np.float64], schedule: Schedule | None = None) -> JointPlan:
         """Joint targets of x for the whole evaluation (or over another time layout `schedule`)."""
         sched = self.schedule(x) if schedule is None else schedule
-        return plan_joints(self.robot, self.pattern, decode(x, self.robot.n_legs), sched)
+        return plan_joints(self.robot, self.pattern, decode(x, self.robot.n_legs), sched, self.q_stand)
 
     def world(self, seed: int | None) -> World | None:
         """The world of `seed` under the problem's [robustness] distribution (None: the nominal model)."""

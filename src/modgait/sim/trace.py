@@ -89,18 +89,19 @@ class Trace:
 
 def quat_to_mat(q: F64) -> F64:
     """Rotation matrices (..., 3, 3) from unit quaternions (..., 4) in w x y z order."""
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     r = np.empty(q.shape[:-1] + (3, 3))
-    r[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    r[..., 0, 1] = 2 * (x * y - z * w)
-    r[..., 0, 2] = 2 * (x * z + y * w)
-    r[..., 1, 0] = 2 * (x * y + z * w)
-    r[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    r[..., 1, 2] = 2 * (y * z - x * w)
-    r[..., 2, 0] = 2 * (x * z - y * w)
-    r[..., 2, 1] = 2 * (y * z + x * w)
-    r[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    for i, row in enumerate(quat_to_rows(q[..., 0], q[..., 1], q[..., 2], q[..., 3])):
+        for j, v in enumerate(row):
+            r[..., i, j] = v
     return r
+
+
+def quat_to_rows(w: F64, x: F64, y: F64, z: F64) -> tuple[tuple[F64, F64, F64], ...]:
+    """The entries of quat_to_mat as three rows of three arrays, from the quaternion's components (each (...,))."""
+    xx, yy, zz, xy, xz, yz, wx, wy, wz = x * x, y * y, z * z, x * y, x * z, y * z, x * w, y * w, z * w
+    return ((1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy)),
+            (2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx)),
+            (2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)))
 
 
 def copy_trace(tr: Trace) -> Trace:
