@@ -12,7 +12,7 @@ from modgait.core.validation import STRICT
 from modgait.objectives.support import project_along_gravity, signed_distance
 from modgait.objectives.table import OBJECTIVES, failed_value, sign
 from modgait.robot.connector import ConnectorSpec, connector_utilisation, first_exceedance
-from modgait.sim.trace import Trace, quat_to_mat, quat_to_rows
+from modgait.sim.trace import Trace, quat_to_rows, quat_up_z
 from modgait.terrain.terrain import TerrainConfig
 
 PEAK_PERCENTILE = 99.0  # robust peak statistic (touch-down spikes are time-step artefacts, see docs)
@@ -146,11 +146,20 @@ def load_series(tr: Trace, weight_n: float) -> np.ndarray:
     return np.asarray(np.linalg.norm(tr.joint_force[tr.window()], axis=-1).sum(-1) / weight_n)
 
 
+def dot3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Dot products over the last axis (length 3) of a and b (broadcast): (a0 b0 + a2 b2) + a1 b1.
+
+    The order is the one numpy's einsum sums three products in on this machine (its SIMD reduction), which these
+    objectives were computed with; written out it is several times faster and gives the same values to the bit.
+    """
+    return np.asarray((a[..., 0] * b[..., 0] + a[..., 2] * b[..., 2]) + a[..., 1] * b[..., 1])
+
+
 def bending_moment(tr: Trace) -> np.ndarray:
     """Moment at each connector perpendicular to its joint axis (T, n_joints), window only."""
     m = tr.joint_moment[tr.window()]
-    m2 = np.einsum("tjk,tjk->tj", m, m)
-    ma = np.einsum("tjk,jk->tj", m, tr.joint_axis)
+    m2 = dot3(m, m)
+    ma = dot3(m, tr.joint_axis)
     return np.asarray(np.sqrt(np.maximum(m2 - ma * ma, 0.0)))
 
 
@@ -196,17 +205,19 @@ def contact_slip_velocity(tr: Trace, geo: Geometry, sl: slice,
     samples. So a foot rolling on the ground does not count as slip, one sliding does. It counts where the
     foot is in contact at both samples, pressing on the ground with at least `min_load_n`.
     """
+    vx, vy, on = _slip(tr, geo, sl, min_load_n)
+    return np.stack([vx, vy], axis=-1), on
+
+
+def _slip(tr: Trace, geo: Geometry, sl: slice, min_load_n: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """contact_slip_velocity as its x and y components (T-1, n_legs) and the mask."""
     p = tr.foot_pos[sl]
     quat = tr.joint_quat[sl][:, list(geo.foot_joint)]
     rot = quat_to_rows(quat[..., 0], quat[..., 1], quat[..., 2], quat[..., 3])  # R_t[i][j], each (T, n_legs)
 
     def d(i: int, k: int) -> np.ndarray:
-        """Entry (i, k) of R_{t+1} R_t^T (the rotation over one sample): row i of R_{t+1} . row k of R_t.
-
-        Only four of the nine entries are needed, so they are computed alone (they were einsum's); the three
-        products are summed in the order numpy's einsum sums them here, (x0 y0 + x2 y2) + x1 y1 (its SIMD
-        reduction), so the values are the same to the bit.
-        """
+        """Entry (i, k) of R_{t+1} R_t^T (the rotation over one sample): row i of R_{t+1} . row k of R_t, in
+        dot3's order (only four of the nine entries are needed, so they are computed alone)."""
         a, b = rot[i], rot[k]
         return (a[0][1:] * b[0][:-1] + a[2][1:] * b[2][:-1]) + a[1][1:] * b[1][:-1]
 
@@ -214,15 +225,19 @@ def contact_slip_velocity(tr: Trace, geo: Geometry, sl: slice,
     wy = 0.5 * (d(0, 2) - d(2, 0)) / tr.dt
     r = geo.foot_radius_m
     vx, vy = (p[1:, :, 0] - p[:-1, :, 0]) / tr.dt, (p[1:, :, 1] - p[:-1, :, 1]) / tr.dt
-    slip = np.stack([vx - r * wy, vy + r * wx], axis=-1)  # omega x (-r z) = (-r wy, r wx)
     c = tr.foot_contact[sl] & (-tr.foot_force[sl][..., 2] >= min_load_n)  # foot_force: of the foot on the ground
-    return slip, c[1:] & c[:-1]
+    return vx - r * wy, vy + r * wx, c[1:] & c[:-1]  # omega x (-r z) = (-r wy, r wx)
+
+
+def _hypot2(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """|(x, y)| as np.linalg.norm over a last axis of two gives it: sqrt(x x + y y)."""
+    return np.asarray(np.sqrt(x * x + y * y))
 
 
 def stance_slip(tr: Trace, geo: Geometry) -> float:
     """Mean horizontal slip speed (m/s) of the feet in contact over the walking window (0 if none is)."""
-    v, on = contact_slip_velocity(tr, geo, slice(tr.walk_start, tr.window_end + 1))
-    return float(np.linalg.norm(v, axis=-1)[on].mean()) if on.any() else 0.0
+    vx, vy, on = _slip(tr, geo, slice(tr.walk_start, tr.window_end + 1), 0.0)
+    return float(_hypot2(vx, vy)[on].mean()) if on.any() else 0.0
 
 
 def largest_slide(tr: Trace, geo: Geometry, start: int, stop: int) -> float:
@@ -235,13 +250,16 @@ def largest_slide(tr: Trace, geo: Geometry, start: int, stop: int) -> float:
     if stop - start < 2:
         return 0.0
     loaded = LOADED_SHARE * geo.weight_n / tr.foot_pos.shape[1]
-    v, on = contact_slip_velocity(tr, geo, slice(start, stop), loaded)
-    disp = np.cumsum(np.where(on[..., None], v * tr.dt, 0.0), axis=0)
+    vx, vy, on = _slip(tr, geo, slice(start, stop), loaded)
     idx = np.arange(on.shape[0])[:, None]
     last_break = np.maximum.accumulate(np.where(on, -1, idx), axis=0)  # the latest sample out of contact
-    base = np.where((last_break >= 0)[..., None], disp[np.maximum(last_break, 0), np.arange(on.shape[1])], 0.0)
-    rel = np.where(on[..., None], disp - base, 0.0)
-    return float(np.linalg.norm(rel, axis=-1).max(initial=0.0))
+    began, legs = last_break >= 0, np.arange(on.shape[1])
+    rel = []
+    for v in (vx, vy):
+        disp = np.cumsum(np.where(on, v * tr.dt, 0.0), axis=0)
+        base = np.where(began, disp[np.maximum(last_break, 0), legs], 0.0)
+        rel.append(np.where(on, disp - base, 0.0))
+    return float(_hypot2(*rel).max(initial=0.0))
 
 
 @dataclass
@@ -263,8 +281,7 @@ def fall(tr: Trace, geo: Geometry, s: ObjectiveSettings, start: int) -> Fall:
     the limit, and the share of samples with the body on the terrain).
     """
     w = slice(start, tr.n_steps)
-    up = quat_to_mat(tr.base_quat[w])[:, :, 2]
-    tilt = np.degrees(np.arccos(np.clip(up[:, 2], -1, 1)))
+    tilt = np.degrees(np.arccos(np.clip(quat_up_z(tr.base_quat[w]), -1, 1)))
     pos = tr.base_pos[w]
     floor = np.zeros(len(pos))
     if geo.step_edge_x_m is not None:
@@ -325,7 +342,7 @@ def compute_metrics(tr: Trace, geo: Geometry, terrain: TerrainConfig, s: Objecti
     f_speed, dx, dy = speed(tr, s)
     f_stab = float(stability_series(tr).mean() / geo.d_nom_m)
     f = tr.joint_force[w]
-    force = np.sqrt(np.einsum("tjk,tjk->tj", f, f))
+    force = np.sqrt(dot3(f, f))
     load_t = force.sum(-1) / geo.weight_n
     bend = bending_moment(tr)
     tau = np.abs(tr.tau_demand)

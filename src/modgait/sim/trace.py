@@ -96,6 +96,12 @@ def quat_to_mat(q: F64) -> F64:
     return r
 
 
+def quat_up_z(q: F64) -> F64:
+    """quat_to_mat(q)[..., 2, 2] alone (the z component of the rotated z axis), by the same expression."""
+    x, y = q[..., 1], q[..., 2]
+    return np.asarray(1 - 2 * (x * x + y * y))
+
+
 def quat_to_rows(w: F64, x: F64, y: F64, z: F64) -> tuple[tuple[F64, F64, F64], ...]:
     """The entries of quat_to_mat as three rows of three arrays, from the quaternion's components (each (...,))."""
     xx, yy, zz, xy, xz, yz, wx, wy, wz = x * x, y * y, z * z, x * y, x * z, y * z, x * w, y * w, z * w
