@@ -7,7 +7,6 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
 from queue import SimpleQueue
 from typing import Any
@@ -122,6 +121,8 @@ class MujocoBackend(Backend):
         self._spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
         self._off_qpos = size(m, mujoco.mjtState.mjSTATE_TIME)
         self._off_qvel = self._off_qpos + size(m, mujoco.mjtState.mjSTATE_QPOS)
+        # the joints' columns of the state (a slice when consecutive, as after the free joint: indexing copies nothing)
+        self._qcols = _columns(self._qadr + self._off_qpos)
         self.kp, self.kd = robot.gains()
         self.initial_state = self._initial_state()
         self._axes = np.array([j.axis for j in robot.joints], dtype=float)
@@ -220,40 +221,47 @@ class MujocoBackend(Backend):
 
     def _simulate_threaded(self, engines: list[_Engine], order: deque[int], slots: int,
                            start: Callable[[int], _Rollout], finish: Callable[[_Rollout], None]) -> None:
-        """The batch on len(engines) threads: segments queued, finished gaits read out here as they come."""
-        idle: SimpleQueue[_Engine] = SimpleQueue()
-        for e in engines:
-            idle.put(e)
+        """The batch on one thread per engine; finished gaits are read out on this thread as they come.
 
-        def task(r: _Rollout) -> None:
-            e = idle.get()
-            try:
-                self._segment(r, e)
-            finally:
-                idle.put(e)
+        The engine threads take gaits from one queue, roll each out one segment and check it (_advance), and put
+        it back at the end of the queue while it goes on, so every gait in flight advances in turn without this
+        thread waking up for each segment; a finished gait comes back here, and the next one starts.
+        """
+        work: SimpleQueue[_Rollout | None] = SimpleQueue()
+        done: SimpleQueue[_Rollout | BaseException] = SimpleQueue()
 
-        with ThreadPoolExecutor(max_workers=len(engines), thread_name_prefix="modgait-mujoco") as pool:
-            pending: dict[Future[None], _Rollout] = {}
+        def run(e: _Engine) -> None:
+            while (r := work.get()) is not None:
+                try:
+                    more = self._advance(r, e)
+                except BaseException as exc:  # handed to the calling thread, which raises it
+                    done.put(exc)
+                    return
+                (work if more else done).put(r)
+
+        threads = [threading.Thread(target=run, args=(e,), name=f"modgait-mujoco-{k}", daemon=True)
+                   for k, e in enumerate(engines)]
+        for t in threads:
+            t.start()
+        try:
+            in_flight = 0
             for _ in range(min(slots, len(order))):
-                r = start(order.popleft())
-                pending[pool.submit(task, r)] = r
-            while pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                finished = []
-                for f in done:
-                    r = pending.pop(f)
-                    exc = f.exception()
-                    if exc is not None:
-                        r.error = str(exc)
-                    if self._continues(r):
-                        pending[pool.submit(task, r)] = r  # keep the engine threads busy before reading out
-                    else:
-                        finished.append(r)
-                for r in finished:
-                    finish(r)
-                    if order:
-                        nxt = start(order.popleft())
-                        pending[pool.submit(task, nxt)] = nxt
+                work.put(start(order.popleft()))
+                in_flight += 1
+            while in_flight:
+                r = done.get()
+                if isinstance(r, BaseException):
+                    raise r
+                in_flight -= 1
+                finish(r)
+                if order:
+                    work.put(start(order.popleft()))
+                    in_flight += 1
+        finally:
+            for _ in threads:
+                work.put(None)
+            for t in threads:
+                t.join()
 
     def _member_controls(self, target: NDArray[np.float64]) -> NDArray[np.float64]:
         """One gait's controls per physics step (C-contiguous)."""
@@ -295,12 +303,10 @@ class MujocoBackend(Backend):
         c1 = r.done // k
         st = r.state[k - 1 + c0 * k:c1 * k:k]
         r.checked = c1
-        qpos = st[:, self._off_qpos:self._off_qpos + self.model.nq]
-        qvel = st[:, self._off_qvel:self._off_qvel + self.model.nv]
-        if not (np.isfinite(qpos).all() and np.isfinite(qvel).all()):
+        if not np.isfinite(st[:, self._off_qpos:self._off_qvel + self.model.nv]).all():  # qpos, qvel (adjacent)
             r.diverged = "non-finite state"
             return False
-        jump = np.abs(np.diff(qpos[:, self._qadr], axis=0)).max(initial=0.0)
+        jump = np.abs(np.diff(st[:, self._qcols], axis=0)).max(initial=0.0)
         if jump > _JUMP_RAD:
             r.diverged = f"joint jumped {jump:.2f} rad in one step (engine reset)"
             return False
@@ -316,7 +322,7 @@ class MujocoBackend(Backend):
             if r.frozen and r.done < r.controls.shape[0]:  # the rest of the rollout holds its last state
                 r.state[r.done:] = r.state[r.done - 1]
                 r.sens[r.done:] = r.sens[r.done - 1]
-            tr = r.backend._trace(r.state, r.sens, target, r.n_ctrl, walk_start, copy=copy)
+            tr = r.backend._trace(r.state, r.sens, target, r.n_ctrl, walk_start, copy=copy, checked=r.checked)
             if r.frozen and tr.status == "ok":  # not a simulation of the whole gait (a reset is caught above)
                 bad = sorted(r.warnings)
                 tr.status = "diverged" if any(w in _DIVERGENCE_WARNINGS for w in bad) else "error"
@@ -333,8 +339,9 @@ class MujocoBackend(Backend):
         return sd[:, adr:adr + count * width].reshape(sd.shape[0], count, width)
 
     def _trace(self, state: NDArray[np.float64], sens: NDArray[np.float64], ctrl: NDArray[np.float64],
-               n_ctrl: int, walk_start: int, copy: bool = False) -> Trace:
+               n_ctrl: int, walk_start: int, copy: bool = False, checked: int = 0) -> Trace:
         """Readout of one rollout; `ctrl` holds the control-rate targets. copy=True detaches from buffers.
+        checked: control steps the segment checks found finite and without a jump (not checked again).
 
         Sample t is the instant control step t begins (the Trace convention): the state before its first
         physics step (the initial state for t = 0) and the sensors MuJoCo computed from that state in that
@@ -379,7 +386,7 @@ class MujocoBackend(Backend):
             leg_contact=np.asarray((shank > contact[:, :, 0]).any(axis=1)),
             gravity=self._gravity,
         )
-        _check_divergence(trace, post[:, pos_cols], post[:, vel_cols], self._qadr)
+        _check_divergence(trace, post[:, pos_cols], post[:, vel_cols], self._qadr, checked)
         return trace
 
     def raw_step_rate(self, targets: Sequence[NDArray[np.float64]], n_workers: int,
@@ -408,6 +415,13 @@ class MujocoBackend(Backend):
         return steps / (time.perf_counter() - t0)
 
 
+def _columns(idx: NDArray[np.int64]) -> slice | NDArray[np.int64]:
+    """Column indices as a slice when they are consecutive (indexing then gives a view), else as they are."""
+    if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
+        return slice(int(idx[0]), int(idx[0]) + idx.size)
+    return idx
+
+
 def _take_warnings(data: mujoco.MjData) -> dict[str, int]:
     """MuJoCo warning counts of one engine since its last rollout call started (which reset them)."""
     warn: dict[str, int] = {}
@@ -420,16 +434,22 @@ def _take_warnings(data: mujoco.MjData) -> dict[str, int]:
 
 
 def _check_divergence(trace: Trace, qpos: NDArray[np.float64], qvel: NDArray[np.float64],
-                      qadr: NDArray[np.int64]) -> None:
+                      qadr: NDArray[np.int64], checked: int = 0) -> None:
     """Mark the trace diverged on non-finite state or a joint jump (MuJoCo resets diverged data).
 
     qpos, qvel: the state after each control step (so the last step is checked too); qadr: the joints' qpos.
+    checked: the first `checked` rows are known finite with no jump between them (the segment checks), so only
+    the rest and the step into the first row are checked: a jump beyond the limit can only be there, and the
+    largest one (the message's) too.
     """
-    if not (np.all(np.isfinite(qpos)) and np.all(np.isfinite(qvel))):
+    lo = max(0, checked - 1)
+    if not (np.all(np.isfinite(qpos[lo:])) and np.all(np.isfinite(qvel[lo:]))):
         trace.status, trace.message = "diverged", "non-finite state"
         return
-    q = np.concatenate([trace.q[:1], qpos[:, qadr]])
+    q = np.concatenate([trace.q[:1], qpos[:1, qadr]]) if lo else np.concatenate([trace.q[:1], qpos[:, qadr]])
     jump = np.abs(np.diff(q, axis=0)).max(initial=0.0)
+    if lo:
+        jump = max(jump, np.abs(np.diff(qpos[lo:, qadr], axis=0)).max(initial=0.0))
     if jump > _JUMP_RAD:
         trace.status, trace.message = "diverged", f"joint jumped {jump:.2f} rad in one step (engine reset)"
 
