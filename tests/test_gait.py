@@ -86,6 +86,26 @@ def test_ik_round_trip_within_1mm_and_unreachable_counted():
     assert error[1, 0] > 4.0 and error[~clamped].max() < 1e-9  # how far the clamped foot stays from its target
 
 
+@pytest.mark.parametrize("name", ["hexapod", "quadruped"])
+def test_all_legs_at_once_equal_each_leg_alone(name):
+    """robot_ik solves every analytic leg in one expression; each leg's angles, clamp flags and errors are those of
+    leg_ik and leg_fk on that leg alone, to the bit, for reachable and unreachable targets."""
+    robot = build_robot(name)
+    rng = np.random.default_rng(5)
+    feet = np.array([leg.stand_foot_base for leg in robot.legs])[None] + rng.uniform(
+        [-0.15, -0.15, -0.05], [0.15, 0.15, 0.45], size=(400, robot.n_legs, 3))
+    feet[::9] += rng.normal(scale=1.0, size=(len(feet[::9]), robot.n_legs, 3))  # far out of reach
+    q, clamped, error = robot_ik(robot, feet)
+    assert clamped.any() and not clamped.all()
+    for i, leg in enumerate(robot.legs):
+        ranges = np.array([robot.joints[j].range_rad for j in leg.joint_ids])
+        target = base_to_leg(leg, feet[:, i])
+        qi, ci = leg_ik(leg, target, ranges)
+        np.testing.assert_array_equal(q[:, list(leg.joint_ids)], qi)
+        np.testing.assert_array_equal(clamped[:, i], ci)
+        np.testing.assert_array_equal(error[:, i], np.linalg.norm(leg_fk(leg, qi) - target, axis=-1))
+
+
 def test_standing_pose_reaches_nominal_feet():
     robot = build_robot("quadruped")
     q = standing_pose(robot)

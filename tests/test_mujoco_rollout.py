@@ -10,7 +10,7 @@ import pytest
 from mujoco import rollout
 
 from modgait.problem.evaluator import Evaluator
-from modgait.sim.mujoco_backend import MujocoBackend
+from modgait.sim.mujoco_backend import MujocoBackend, _check_divergence
 from modgait.sim.trace import Trace
 from tests.conftest import problem
 
@@ -96,3 +96,47 @@ def test_a_stopped_rollout_fails_only_its_own_gait() -> None:
         ref = _uninterrupted(_mujoco(ev), targets[i], starts[i])
         assert got[i].status == "ok" and not got[i].warnings
         assert np.array_equal(got[i].joint_force, ref.joint_force)
+
+
+def test_an_error_on_an_engine_thread_reaches_the_caller(monkeypatch: pytest.MonkeyPatch) -> None:
+    """An unexpected exception in an engine thread's segment check is raised by simulate (no hang, no lost gait)."""
+    ev, targets, starts = _batch(3)
+
+    def broken(self: MujocoBackend, r: Any) -> bool:
+        raise RuntimeError("check failed")
+
+    monkeypatch.setattr(MujocoBackend, "_continues", broken)
+    with pytest.raises(RuntimeError, match="check failed"):
+        _mujoco(ev).simulate(targets, starts, 2)
+
+
+def test_readout_skips_only_what_the_segment_checks_passed() -> None:
+    """With the first `checked` control steps known finite and without a jump, the readout's divergence check gives
+    the verdict and message of checking every step, for jumps and non-finite values anywhere after them."""
+    rng = np.random.default_rng(2)
+    qadr = np.arange(7, 25)
+    n_checked = 0
+    for _ in range(3000):
+        t = int(rng.integers(1, 40))
+        qpos = np.cumsum(rng.normal(scale=0.03, size=(t, 25)), axis=0)
+        qvel = rng.normal(size=(t, 24))
+        checked = int(rng.integers(0, t + 1))
+        k = int(rng.integers(max(0, checked - 1), t))
+        kind = int(rng.integers(0, 4))
+        if kind == 1:
+            qpos[k:, int(rng.integers(7, 25))] += rng.uniform(0.3, 2.0)  # a jump (beyond 0.5 rad or not)
+        elif kind == 2:
+            qpos[k, 9] = np.nan
+        elif kind == 3:
+            qvel[k, 3] = np.inf
+        if np.abs(np.diff(qpos[:checked, qadr], axis=0)).max(initial=0.0) > 0.5:
+            continue  # the segment checks would have stopped this gait
+        q0 = qpos[:1, qadr] + rng.normal(scale=float(rng.choice([0.01, 1.0])), size=(1, 18))
+        full, part = Trace.__new__(Trace), Trace.__new__(Trace)
+        for tr in (full, part):
+            tr.q, tr.status, tr.message = q0, "ok", ""
+        _check_divergence(full, qpos, qvel, qadr)
+        _check_divergence(part, qpos, qvel, qadr, checked)
+        assert (part.status, part.message) == (full.status, full.message)
+        n_checked += full.status != "ok"
+    assert n_checked > 500

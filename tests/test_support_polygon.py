@@ -55,13 +55,19 @@ def test_no_contact_is_minus_distance_to_nearest_foot():
 
 
 def test_vectorised_over_time_matches_single_samples():
+    """A sample's distance does not depend on the samples computed with it, to the bit (only the pairs of feet in
+    contact and, outside the hull, the hull distance are computed, per sample)."""
     rng = np.random.default_rng(0)
-    feet = rng.normal(size=(50, 6, 2))
-    contact = rng.random((50, 6)) > 0.3
-    pts = rng.normal(size=(50, 2)) * 0.5
+    feet = rng.normal(size=(200, 6, 2))
+    feet[::7, 5] = feet[::7, 0]  # coincident feet
+    feet[::5, :, 1] = 0.3 * feet[::5, :, 0]  # collinear feet
+    contact = rng.random((200, 6)) > 0.3
+    contact[::11] = False  # no contact
+    pts = rng.normal(size=(200, 2)) * 0.5
     batch = signed_distance(pts, feet, contact)
-    single = [sd(pts[k], feet[k], contact[k]) for k in range(50)]
-    np.testing.assert_allclose(batch, single)
+    single = [sd(pts[k], feet[k], contact[k]) for k in range(200)]
+    np.testing.assert_array_equal(batch, single)
+    assert (batch > 0).any() and (batch < 0).any()
 
 
 def test_square_inscribed_radius_and_gravity_projection():
