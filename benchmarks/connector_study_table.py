@@ -5,7 +5,9 @@
 Per run (cell, objective set, seed): the Pareto set's size, its largest and mean connector utilisation, the share
 of its gaits that would open a lock (u > 1), its best and mean speed and mean stability, and the cost against the
 speed-only arm of the same cell and seed (% change of the Pareto-set mean speed and stability); then per cell and
-objective set the means over the seeds found. Runs not finished are listed as such.
+objective set the means over the seeds found, with the lock-safe part of each front (u ≤ 1: what a user who needs
+the locks closed can pick from): its size per seed and its best speed and stability, averaged over the seeds that
+have one. Runs not finished are listed as such.
 """
 
 from __future__ import annotations
@@ -36,7 +38,10 @@ def run_row(run_dir: Path) -> dict[str, Any] | None:
     if p.empty:
         return {"n": 0, "n_eval": n_eval}
     u = p["connector_utilisation"].astype(float)
-    return {"n": len(p), "n_eval": n_eval, "u_max": float(u.max()), "u_mean": float(u.mean()),
+    safe = p[u <= 1.0]
+    return {"n": len(p), "n_eval": n_eval, "u_max": float(u.max()), "u_mean": float(u.mean()), "u_min": float(u.min()),
+            "safe_n": len(safe), "safe_speed_best": float(safe["speed"].max()) if len(safe) else float("nan"),
+            "safe_stability_best": float(safe["stability"].max()) if len(safe) else float("nan"),
             "open_share": float((u > 1.0).mean()), "critical": str(p["critical_connector"].iloc[int(u.argmax())]),
             "speed_best": float(p["speed"].max()), "speed_mean": float(p["speed"].mean()),
             "stability_mean": float(p["stability"].mean()), "load_mean": float(p["load"].mean())}
@@ -69,20 +74,28 @@ def tables(out: Path) -> list[str]:
                      f"| {100 * r['open_share']:.0f} % | {r['speed_best']:.3f} | {r['speed_mean']:.3f} | "
                      f"{r['stability_mean']:.3f} | {r['load_mean']:.3f} | {_pct(r['speed_mean'], ref_speed)} | "
                      f"{_pct(r['stability_mean'], ref_stab)} |")
-    lines += ["", "| cell | objectives | runs | max u (mean over seeds) | share u > 1 | mean speed | mean stability |",
-              "|---|---|--:|--:|--:|--:|--:|"]
+    lines += ["", "| cell | objectives | runs | max u (mean over seeds) | min u | share u > 1 | mean speed | "
+              "mean stability | lock-safe gaits (u ≤ 1) | their best speed | their best stability |",
+              "|---|---|--:|--:|--:|--:|--:|--:|--:|--:|--:|"]
     for c in CELLS:
         for a in ARMS:
             done = [r for (cc, aa, _), r in rows.items() if cc == c and aa == a and r and r["n"]]
             if not done:
-                lines.append(f"| {c} | {LABEL[a]} | 0 | | | | |")
+                lines.append(f"| {c} | {LABEL[a]} | 0 | | | | | | | | |")
                 continue
 
             def m(k: str, done: list[dict[str, Any]] = done) -> float:
                 return statistics.fmean(r[k] for r in done)
 
-            lines.append(f"| {c} | {LABEL[a]} | {len(done)} | {m('u_max'):.3f} | {100 * m('open_share'):.0f} % | "
-                         f"{m('speed_mean'):.3f} | {m('stability_mean'):.3f} |")
+            safe = [r for r in done if r["safe_n"]]
+
+            def ms(k: str, safe: list[dict[str, Any]] = safe) -> str:
+                return f"{statistics.fmean(r[k] for r in safe):.3f}" if safe else "none"
+
+            lines.append(f"| {c} | {LABEL[a]} | {len(done)} | {m('u_max'):.3f} | {m('u_min'):.3f} | "
+                         f"{100 * m('open_share'):.0f} % | {m('speed_mean'):.3f} | {m('stability_mean'):.3f} | "
+                         f"{' / '.join(str(r['safe_n']) for r in done)} | {ms('safe_speed_best')} | "
+                         f"{ms('safe_stability_best')} |")
     return lines
 
 
