@@ -35,3 +35,24 @@ def firmware_bin():
     from tests.firmware_build import build_firmware  # deferred: only the firmware tests need cmake
 
     return build_firmware()
+
+
+@pytest.fixture(scope="session")
+def dask_scheduler():
+    """The address of one local Dask cluster (2 worker processes, 1 thread each) for the tests that run on Dask.
+
+    The same cluster as `--dask-local 2` starts (tests/test_optimize_faults.py starts that one itself: it kills a
+    worker), shared so that its start-up (two interpreters importing the stack) is paid once per session.
+    """
+    import logging
+
+    import dask  # deferred: only the Dask tests need it
+    from distributed import LocalCluster
+
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=logging.CRITICAL)
+    try:
+        yield cluster.scheduler_address
+    finally:
+        cluster.close()

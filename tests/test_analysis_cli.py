@@ -11,6 +11,7 @@ import pytest
 from typer.testing import CliRunner
 
 from modgait.cli import app
+from tests.cli_support import run_cli
 
 TINY = ["--pop", "8", "--generations", "1", "--max-walk-s", "1", "--min-cycles", "0", "--runner", "serial"]
 
@@ -142,7 +143,7 @@ def test_matrix_killed_midway_and_restarted_finishes_only_missing(tmp_path):
     assert "4_trot_step" not in m["cells"]
     first = dict(m["cells"]["4_trot_flat"])
     mtime = (out / "4_trot_flat" / "run.sqlite").stat().st_mtime_ns
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    res = run_cli(*cmd[3:])  # the restart in this process (only the kill needs a process of its own)
     assert res.returncode == 0, res.stdout + res.stderr
     assert "4_trot_flat: done (reused)" in res.stdout
     assert "4_trot_slope: resuming" in res.stdout

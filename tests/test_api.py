@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
-import subprocess
+import runpy
 import sys
 from pathlib import Path
 
@@ -22,11 +24,13 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 @pytest.fixture(scope="module")
 def quickstart_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+    """examples/api_quickstart.py RUN, run as a script (__main__) in this process; its stdout."""
     out = tmp_path_factory.mktemp("api") / "run"
-    proc = subprocess.run([sys.executable, str(EXAMPLES / "api_quickstart.py"), str(out)], capture_output=True,
-                          text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    return out, proc.stdout
+    buf = io.StringIO()
+    with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(buf):
+        mp.setattr(sys, "argv", [str(EXAMPLES / "api_quickstart.py"), str(out)])
+        runpy.run_path(str(EXAMPLES / "api_quickstart.py"), run_name="__main__")
+    return out, buf.getvalue()
 
 
 SHORT = {"sim": {"max_walk_s": 1.0}}

@@ -1,4 +1,8 @@
-"""Bad input: one line on stderr naming the field, exit code 2, no traceback."""
+"""Bad input: one line on stderr naming the field, exit code 2, no traceback.
+
+The CLI runs in this process (tests/cli_inproc.py: the same main() the console script calls); the exit code and
+stderr of a real process are checked once here and in tests/test_properties.py's real-process cases.
+"""
 
 import json
 import subprocess
@@ -6,20 +10,22 @@ import sys
 
 import pytest
 
+from tests.cli_inproc import Result, cli
+
 MODGAIT = [sys.executable, "-m", "modgait"]
 
 
-def run(*args: str, cwd=None) -> subprocess.CompletedProcess:
-    return subprocess.run([*MODGAIT, *args], capture_output=True, text=True, cwd=cwd, timeout=120)
+def run(*args: str) -> Result:
+    return cli(*args)
 
 
-def assert_user_error(res: subprocess.CompletedProcess, *needles: str) -> None:
-    assert res.returncode == 2, res.stderr
-    assert "Traceback" not in res.stderr
-    lines = [ln for ln in res.stderr.strip().splitlines() if ln.strip()]
-    assert len(lines) == 1, res.stderr
+def assert_user_error(res: Result, *needles: str) -> None:
+    assert res.traceback is None, res.traceback
+    assert res.code == 2, res.err
+    assert "Traceback" not in res.err
+    assert len(res.err_lines) == 1, res.err
     for n in needles:
-        assert n in lines[0]
+        assert n in res.err_lines[0]
 
 
 def test_unknown_gait():
@@ -55,15 +61,16 @@ def test_unparseable_params_and_out_of_bounds(tmp_path):
 
 
 def test_unknown_flag_exits_2():
-    res = run("evaluate", "--robt", "hexapod")
-    assert res.returncode == 2 and "Traceback" not in res.stderr
+    """In a real process: a usage error (click's, not a UserError) exits 2 without a traceback."""
+    res = subprocess.run([*MODGAIT, "evaluate", "--robt", "hexapod"], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and "Traceback" not in res.stderr and "--robt" in res.stderr
 
 
 @pytest.mark.slow
 def test_evaluate_json_keys():
     res = run("evaluate", "--robot", "quadruped", "--gait", "trot", "--max-walk-s", "1", "--json")
-    assert res.returncode == 0, res.stderr
-    out = json.loads(res.stdout)
+    assert res.code == 0, res.err
+    out = json.loads(res.out)
     for key in ("speed", "stability", "load", "peak_load", "max_torque_nm", "torque_violation", "fell", "success",
                 "distance_x_m", "distance_y_m", "duration_s", "status", "clamped_targets", "max_torque_startup_nm",
                 "startup_slip_m", "leg_contact_share", "stance_slip_m_s", "fall_violation"):

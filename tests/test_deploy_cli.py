@@ -16,6 +16,7 @@ from modgait.problem.evaluator import Evaluator
 from modgait.solution.trajectory import build_trajectory
 from modgait.testing.fake_controller import FakeLegController
 from modgait.testing.synthetic import synthetic_trajectory
+from tests.cli_inproc import assert_user_error, cli
 
 # Real ptys, threads and processes with millisecond deadlines (ACK timeouts, ESTOP and watchdog bounds): on a
 # machine shared with other jobs a deadline can be missed; a test is rerun before it counts as failed.
@@ -37,9 +38,9 @@ def exported(tmp_path_factory):
 
 def test_dry_run_encodes_every_frame(exported):
     path, traj = exported
-    res = subprocess.run([*CLI, str(path), "--dry-run", "--json"], capture_output=True, text=True, timeout=60)
-    assert res.returncode == 0, res.stderr
-    out = json.loads(res.stdout)
+    res = cli("deploy", str(path), "--dry-run", "--json")  # in this process: nothing is streamed
+    assert res.code == 0, res.traceback or res.err
+    out = json.loads(res.out)
     assert out["ok"] and out["dry_run"] and out["samples"] == traj.n_samples
     assert out["frames_encoded"] == 4 * (traj.n_samples + 2) and out["robot"] == "quadruped"
     assert 0 < out["margins"]["torque_ratio"] < 1 and out["warnings"] == []
@@ -48,11 +49,10 @@ def test_dry_run_encodes_every_frame(exported):
 def test_unsafe_trajectory_refused_without_force(tmp_path):
     path = tmp_path / "fell.json"
     save_trajectory(synthetic_trajectory(n_samples=5, fell=True), path)
-    res = subprocess.run([*CLI, str(path), "--dry-run"], capture_output=True, text=True, timeout=60)
-    assert res.returncode == 2 and "Traceback" not in res.stderr and "--force" in res.stderr
-    res = subprocess.run([*CLI, str(path), "--dry-run", "--force"], capture_output=True, text=True, timeout=60)
-    assert res.returncode == 0, res.stderr
-    assert "'fell' is true" in res.stderr and "deployed anyway (--force)" in res.stderr
+    assert_user_error(cli("deploy", str(path), "--dry-run"), "--force")
+    res = cli("deploy", str(path), "--dry-run", "--force")
+    assert res.code == 0, res.traceback or res.err
+    assert "'fell' is true" in res.err and "deployed anyway (--force)" in res.err
 
 
 def test_streams_to_a_fake_controller_over_a_pty(exported):

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from modgait.optimize.run import resume_run, run_optimization
 from modgait.optimize.runners import LocalRunner
+from modgait.optimize.summary import RunSummary
 from modgait.store.runstore import RunStore
 from tests.test_optimize_support import comparable, tiny_config
 
@@ -19,21 +22,28 @@ def _table(run_dir):
         return comparable(st.evaluations()), st.pareto()["eval_id"].tolist()
 
 
-def test_pybullet_optimisation_is_deterministic_across_runners(tmp_path):
-    a = run_optimization(tiny_config("pybullet", runner="serial", **KW), tmp_path / "serial", progress=False)
+@pytest.fixture(scope="module")
+def serial_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[RunSummary, Path]:
+    """The serial run both tests compare with (simulated once)."""
+    out = tmp_path_factory.mktemp("pybullet") / "serial"
+    return run_optimization(tiny_config("pybullet", runner="serial", **KW), out, progress=False), out
+
+
+def test_pybullet_optimisation_is_deterministic_across_runners(tmp_path, serial_run):
+    a, serial = serial_run
     b = run_optimization(tiny_config("pybullet", runner="processes", workers=2, **KW), tmp_path / "procs",
                          progress=False)
     assert a.complete and b.complete and a.n_evaluations == b.n_evaluations == 18
-    ta, pa = _table(tmp_path / "serial")
+    ta, pa = _table(serial)
     tb, pb_ = _table(tmp_path / "procs")
     assert (ta["status"] == "ok").all()
     assert ta.equals(tb) and pa == pb_
     assert np.allclose(a.pareto, b.pareto, rtol=0, atol=0)
 
 
-def test_pybullet_optimisation_resumes_to_the_uninterrupted_result(tmp_path, monkeypatch):
+def test_pybullet_optimisation_resumes_to_the_uninterrupted_result(tmp_path, monkeypatch, serial_run):
     cfg = tiny_config("pybullet", runner="serial", **KW)
-    full = run_optimization(cfg, tmp_path / "full", progress=False)
+    full, full_dir = serial_run
     real = LocalRunner.evaluate
 
     def crash_at_gen_1(self, xs, generation, on_done=None):
@@ -49,7 +59,7 @@ def test_pybullet_optimisation_resumes_to_the_uninterrupted_result(tmp_path, mon
         assert st.committed_generations() == [0] and not st.is_complete()
     resumed = resume_run(tmp_path / "cut", progress=False)
     assert resumed.complete and resumed.n_simulated == 12  # generation 0 is replayed from the store
-    tf, pf = _table(tmp_path / "full")
+    tf, pf = _table(full_dir)
     tc, pc = _table(tmp_path / "cut")
     assert tf.equals(tc) and pf == pc
     assert resumed.pareto == full.pareto

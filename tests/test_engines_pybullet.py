@@ -17,6 +17,7 @@ from modgait.problem.evaluator import Evaluator
 from modgait.robot.assembly import build_robot
 from modgait.sim.pybullet_backend import PybulletSim
 from modgait.sim.urdf import FOOT_LINK_MASS_KG, to_urdf
+from tests.cli_inproc import cli
 from tests.conftest import problem
 
 SHORT = {"settle_s": 0.3, "ramp_s": 0.3, "max_walk_s": 1.0}
@@ -162,8 +163,7 @@ def test_cli_evaluate_json_and_export_urdf(tmp_path):
     d = json.loads(out.stdout)  # the engine's banner must not reach stdout
     assert d["engine"] == "pybullet" and d["status"] == "ok"
     path = tmp_path / "hexapod.urdf"
-    subprocess.run([str(BIN / "modgait"), "export-model", "--format", "urdf", "-o", str(path)], check=True,
-                   capture_output=True, timeout=60, env=env)
+    assert cli("export-model", "--format", "urdf", "-o", str(path)).code == 0
     c = pb.connect(pb.DIRECT)
     try:
         body = pb.loadURDF(str(path), physicsClientId=c)

@@ -22,6 +22,7 @@ from modgait.deploy import protocol as pr
 from modgait.deploy.ports import open_port
 from modgait.deploy.streamer import LegStreamer, LinkError
 from modgait.testing.leg_sim import LegSimRig
+from tests.cli_inproc import cli
 
 # Real ptys, threads and processes with millisecond deadlines (ACK timeouts, ESTOP and watchdog bounds): on a
 # machine shared with other jobs a deadline can be missed; a test is rerun before it counts as failed.
@@ -39,10 +40,9 @@ def hexapod(tmp_path_factory) -> tuple[Path, Trajectory]:
     """A real export: tripod gait of the hexapod, one 2.1 s cycle at 50 Hz, that holds its connectors (u = 0.94;
     the faster L=0.1,V=0.15 used before would open a middle leg's body lock, which deploy refuses)."""
     path = tmp_path_factory.mktemp("firmware") / "hexapod.json"
-    res = subprocess.run([sys.executable, "-m", "modgait", "export-trajectory", "--robot", "hexapod", "--gait",
-                          "tripod", "--set", "L=0.1,V=0.12,H=0.12", "--rate", "50", "--cycles", "1", "-o", str(path)],
-                         capture_output=True, text=True, timeout=120)  # fmt: skip
-    assert res.returncode == 0, res.stderr
+    res = cli("export-trajectory", "--robot", "hexapod", "--gait", "tripod", "--set", "L=0.1,V=0.12,H=0.12",
+              "--rate", "50", "--cycles", "1", "-o", str(path))  # in this process; deploy runs in its own below
+    assert res.code == 0, res.traceback or res.err
     traj = load_trajectory(path)
     assert traj.n_legs == 6 and traj.rate_hz == 50.0 and traj.n_samples > 100
     return path, traj

@@ -9,7 +9,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import subprocess
 import sys
 from pathlib import Path
 
@@ -24,9 +23,12 @@ WALL_COLUMNS = ("wall_s",)
 
 
 def _modgait(*args: str) -> str:
-    res = subprocess.run([sys.executable, "-m", "modgait", *args], capture_output=True, text=True, check=False)
-    assert res.returncode == 0, res.stderr
-    return res.stdout
+    """`modgait ARGS` in this process (the console script's main(); results are the same as in a fresh one)."""
+    from tests.cli_inproc import cli  # deferred: as a script (--regenerate) the repository root goes on sys.path first
+
+    res = cli(*args)
+    assert res.traceback is None and res.code == 0, res.traceback or res.err
+    return res.out
 
 
 def run_csv(tmp: Path) -> str:
@@ -62,6 +64,7 @@ def test_golden_evaluate(robot: str, gait: str) -> None:
 if __name__ == "__main__" and "--regenerate" in sys.argv:
     import tempfile
 
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the `tests` package of _modgait
     GOLDEN.mkdir(exist_ok=True)
     with tempfile.TemporaryDirectory() as d:
         (GOLDEN / "run_quadruped_trot_seed7.csv").write_text(run_csv(Path(d)))

@@ -12,6 +12,7 @@ import pytest
 
 from modgait.problem.config import ProblemConfig
 from modgait.problem.evaluator import Evaluator
+from tests.cli_support import run_cli
 
 FAST_TOML = """
 robot = "hexapod"
@@ -42,8 +43,10 @@ def _read_frames(path: Path) -> np.ndarray:
 def test_render_short_video_headless(tmp_path: Path, ext: str) -> None:
     (tmp_path / "fast.toml").write_text(FAST_TOML)
     out = tmp_path / f"gait.{ext}"
-    r = _cli("render", "--config", "fast.toml", "--set", "L=0.1,V=0.15", "--seconds", "1", "--fps", "10",
-             "--size", "160x120", "--no-overlay", "-o", out.name, cwd=tmp_path)
+    args = ("render", "--config", "fast.toml", "--set", "L=0.1,V=0.15", "--seconds", "1", "--fps", "10",
+            "--size", "160x120", "--no-overlay", "-o", out.name)
+    # mp4 in a fresh interpreter (it picks the headless GL itself), gif in this one (the conftest's GL)
+    r = _cli(*args, cwd=tmp_path) if ext == "mp4" else run_cli(*args, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "wrote" in r.stdout and "10 frames" in r.stdout
     frames = _read_frames(out)

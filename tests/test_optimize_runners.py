@@ -39,8 +39,8 @@ def test_two_workers_equal_one(serial_run: Path, tmp_path: Path) -> None:
         assert np.all(par["feasible"])
 
 
-def test_dask_local_cluster_equals_serial(serial_run: Path, tmp_path: Path) -> None:
-    s = run_optimization(tiny_config(runner="dask", dask_local=2), tmp_path / "dask", progress=False)
+def test_dask_local_cluster_equals_serial(serial_run: Path, tmp_path: Path, dask_scheduler: str) -> None:
+    s = run_optimization(tiny_config(runner="dask", scheduler=dask_scheduler), tmp_path / "dask", progress=False)
     _same(serial_run, tmp_path / "dask")
     with RunStore(tmp_path / "dask") as st:
         assert st.optimize_config().runner == "dask"

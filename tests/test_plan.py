@@ -30,9 +30,9 @@ def _plan(out: Path, *extra: str) -> dict[str, object]:
 
 
 @pytest.mark.slow
-def test_plan_on_dask_gives_the_recommendation_of_the_processes_runner(tmp_path: Path):
+def test_plan_on_dask_gives_the_recommendation_of_the_processes_runner(tmp_path: Path, dask_scheduler: str):
     a = _plan(tmp_path / "processes", "--runner", "processes")
-    b = _plan(tmp_path / "dask", "--dask-local", "2")
+    b = _plan(tmp_path / "dask", "--scheduler", dask_scheduler)
     rec_a, rec_b = a["recommended"], b["recommended"]
     assert isinstance(rec_a, dict) and isinstance(rec_b, dict)
     assert set(rec_a) >= {"robot", "gait", "solution", "run"}

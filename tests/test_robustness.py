@@ -287,11 +287,11 @@ def test_robust_optimisation_with_one_collapsed_world_is_the_nominal_run(tmp_pat
 
 
 @pytest.mark.slow
-def test_robust_run_is_the_same_on_one_two_workers_and_dask(tmp_path):
+def test_robust_run_is_the_same_on_one_two_workers_and_dask(tmp_path, dask_scheduler):
     base = tiny_config(generations=0, robust_samples=2, robust_stat="cvar:0.5")
     tables = []
     for name, kw in (("serial", {"runner": "serial"}), ("two", {"runner": "processes", "workers": 2}),
-                     ("dask", {"runner": "dask", "dask_local": 2})):
+                     ("dask", {"runner": "dask", "scheduler": dask_scheduler})):
         run_optimization(base.model_copy(update=kw), tmp_path / name, progress=False)
         with RunStore(tmp_path / name) as st:
             df = st.evaluations()
