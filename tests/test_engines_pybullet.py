@@ -213,3 +213,13 @@ def test_backend_pickles_without_its_clients(ev):
     assert clone._pool is None and clone._idle == [] and clone.export_model() == ev.backend.export_model()
     _, plans = _random_targets(ev, 1)
     assert clone.simulate([plans[0].q_target[:60]], [0])[0].status == "ok"
+
+
+def test_an_error_after_the_engine_loaded_is_one_line_on_stderr() -> None:
+    """pybullet prints a build banner when imported; it must not join the one-line error on stderr."""
+    out = subprocess.run([sys.executable, "-m", "modgait", "evaluate", "--robot", "hexapod", "--engine", "pybullet",
+                          "--simulate-detachment"], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2
+    assert out.stderr.splitlines() == [
+        "error: --simulate-detachment: the locks open in MuJoCo only, not in 'pybullet'; use --engine mujoco"]
+    assert out.stdout == ""

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import atexit
 import ctypes
+import importlib
 import multiprocessing as mp
 import os
 import sys
@@ -27,12 +28,10 @@ from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pybullet as pb
 from numpy.typing import NDArray
-from pybullet_utils.bullet_client import BulletClient
 
 from modgait.core.atomic import atomic_write_text
 from modgait.core.errors import UserError
@@ -43,6 +42,29 @@ from modgait.sim.trace import Trace, nan_trace
 from modgait.sim.urdf import foot_link_name, to_urdf
 from modgait.sim.world import Heightfield, World
 from modgait.terrain.terrain import TerrainConfig, step_edge_x
+
+
+def _import_quietly() -> tuple[Any, Any]:
+    """pybullet and its BulletClient, imported with the engine's C-level build banner kept off stderr (a user
+    error found after the engine is loaded must still be one line on stderr)."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 2)
+            engine = importlib.import_module("pybullet")
+            client = importlib.import_module("pybullet_utils.bullet_client").BulletClient
+            return engine, client
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
+if TYPE_CHECKING:
+    import pybullet as pb
+    from pybullet_utils.bullet_client import BulletClient
+else:
+    pb, BulletClient = _import_quietly()
 
 F64 = NDArray[np.float64]
 
