@@ -118,10 +118,16 @@ def default_catalogue() -> Catalogue:
     return parse_catalogue(tomllib.loads(text), "catalogue.toml")
 
 
+def read_catalogue(path: Path) -> Catalogue:
+    """A user catalogue TOML file on its own (validated, not merged)."""
+    return parse_catalogue(read_toml(path), str(path))
+
+
+def merged_catalogue(extra: Catalogue) -> Catalogue:
+    """The built-in catalogue with ``extra``'s modules over it (a module of the same name is replaced)."""
+    return Catalogue(modules={**default_catalogue().modules, **extra.modules})
+
+
 def load_catalogue(path: Path) -> Catalogue:
     """Load a user catalogue TOML file, merged over the default one."""
-    data = read_toml(path)
-    merged = dict(default_catalogue().modules)
-    user = parse_catalogue(data, str(path))
-    merged.update(user.modules)
-    return Catalogue(modules=merged)
+    return merged_catalogue(read_catalogue(path))

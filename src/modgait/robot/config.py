@@ -142,6 +142,10 @@ class RobotConfig(BaseModel):
         legs = [out for i, leg in enumerate(data["legs"]) for out in _expand_leg(i, leg, data.get("leg_templates"))]
         return {**data, "legs": legs}
 
+    def module_names(self) -> tuple[str, ...]:
+        """The catalogue modules the robot is built of (its body and every chain's modules), sorted, each once."""
+        return tuple(sorted({self.body} | {split_chain_item(item)[0] for leg in self.legs for item in leg.chain}))
+
     @model_validator(mode="after")
     def _unique_leg_names(self) -> RobotConfig:
         names = [leg.name for leg in self.legs]

@@ -161,7 +161,8 @@ class RunStore:
         return self._model(ProblemConfig, "problem")
 
     def check_robot(self) -> None:
-        """UserError unless the run's robot (its TOML and every catalogue) still has the content it was run with."""
+        """UserError unless the run's robot (its TOML and the catalogue modules it uses) is still what it was run
+        with."""
         problem = self.problem()
         spec = problem.robot
         meta = self.meta()
