@@ -73,6 +73,23 @@ def test_pick_and_regress_cli(cmp_dir):
     assert (run / "regression_all.csv").is_file()
 
 
+def test_pick_ranks_a_two_objective_run_on_its_objectives(cmp_dir):
+    from modgait.optimize.knee import knee_index
+    from modgait.store.runstore import RunStore
+    from tests.cli_inproc import assert_user_error, cli
+
+    run = cmp_dir / "comparative"  # optimised on speed and stability only
+    with RunStore(run) as st:
+        par = st.pareto()
+    d = json.loads(invoke("pick", run, "--json"))
+    assert d["objectives"] == ["speed", "stability"] and d["rule"].startswith("knee point")
+    assert d["eval_id"] == int(par.iloc[knee_index(par, ("speed", "stability"))]["eval_id"])
+    w = json.loads(invoke("pick", run, "--weights", "0,1", "--json"))  # two weights: all on stability
+    assert w["eval_id"] == int(par.loc[par["stability"].idxmax(), "eval_id"])
+    assert_user_error(cli("pick", str(run), "--prefer", "load"), "--prefer: 'load' is not an objective of this run")
+    assert_user_error(cli("pick", str(run), "--weights", "1,1,2"), "--weights: give 2 weights")
+
+
 @pytest.mark.browser
 def test_report_of_a_real_run_in_chromium(cmp_dir, tmp_path):
     from modgait.optimize.knee import knee_index

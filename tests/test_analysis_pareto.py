@@ -97,3 +97,48 @@ def test_pick_errors():
 def test_describe():
     assert "least load among speed >= 0.3" == PickRequest(min_speed=0.3).describe()
     assert PickRequest().describe().startswith("knee point")
+
+
+# Three solutions whose knee point is a different one for each objective set (hand-computed badness norms):
+# (speed, stability, load): A 1, B sqrt 2, C sqrt(1/9 + 1/9 + 1) = 1.106 -> A; (speed, stability, detach_risk):
+# A sqrt 2, B 1, C 1.106 -> B; (speed, stability): A 1, B 1, C sqrt 2 / 3 = 0.471 -> C.
+RISK3 = ("speed", "stability", "detach_risk")
+TWO = ("speed", "stability")
+
+
+def _risk_df():
+    return pd.DataFrame([(1, 0.4, 0.1, 1.0, 0.9, True), (2, 0.1, 0.4, 2.0, 0.2, True), (3, 0.3, 0.3, 2.0, 0.9, True)],
+                        columns=["eval_id", "speed", "stability", "load", "detach_risk", "success"])
+
+
+def test_pick_ranks_on_the_runs_objectives():
+    df = _risk_df()
+    assert np.linalg.norm(normalised_badness(df, RISK3), axis=1) == pytest.approx([2 ** 0.5, 1.0, (11 / 9) ** 0.5])
+    assert np.linalg.norm(normalised_badness(df, TWO), axis=1) == pytest.approx([1.0, 1.0, 2 ** 0.5 / 3])
+    assert [int(df.iloc[knee_index(df, o)]["eval_id"]) for o in (("speed", "stability", "load"), RISK3, TWO)] \
+        == [1, 2, 3]
+    assert int(pick(df, PickRequest())["eval_id"]) == 1  # the paper's objectives: the default, unchanged
+    assert int(pick(df, PickRequest(), RISK3)["eval_id"]) == 2
+    assert int(pick(df, PickRequest(prefer="knee"), TWO)["eval_id"]) == 3
+    assert int(pick(df, PickRequest(prefer="detach_risk"), RISK3)["eval_id"]) == 2
+    assert int(pick(df, PickRequest(weights=(0, 0, 1)), RISK3)["eval_id"]) == 2  # all weight on detach_risk
+    assert int(pick(df, PickRequest(weights=(0, 1)), TWO)["eval_id"]) == 2  # all weight on stability
+    # thresholds alone: the least load with load among the objectives (A), else the knee among them (C over A)
+    assert int(pick(df, PickRequest(min_speed=0.25))["eval_id"]) == 1
+    assert int(pick(df, PickRequest(min_speed=0.25), TWO)["eval_id"]) == 3
+    assert PickRequest(min_speed=0.25).describe(TWO).startswith("knee point")
+    assert PickRequest(prefer="detach_risk").describe(RISK3) == "least detach risk"
+    assert PickRequest(weights=(1, 2)).describe(TWO) == "least weighted normalised badness (speed=1, stability=2)"
+
+
+def test_pick_refuses_what_the_run_did_not_optimise():
+    df = _risk_df()
+    with pytest.raises(UserError, match=r"^--prefer: 'load' is not an objective of this run \(speed, stability\); "
+                                        r"choose one of speed, stability, knee$"):
+        pick(df, PickRequest(prefer="load"), TWO)
+    with pytest.raises(UserError, match=r"^--prefer: 'detach_risk' is not an objective of this run"):
+        pick(df, PickRequest(prefer="detach_risk"))
+    with pytest.raises(UserError, match=r"^--weights: give 2 weights, one per objective of the run \(speed, "
+                                        r"stability\), got 3$"):
+        pick(df, PickRequest(weights=(1, 1, 1)), TWO)
+    assert parse_weights("1,2", None) == (1.0, 2.0)  # the CLI counts them against the run's objectives later

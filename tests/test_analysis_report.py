@@ -6,7 +6,10 @@ import pytest
 
 from modgait.analysis.pareto import PickRequest, pick
 from modgait.analysis.report import build_html, report_data, write_html
+from modgait.core.errors import UserError
 from modgait.gait.params import variable_names
+from modgait.objectives.table import OBJECTIVES
+from modgait.optimize.knee import knee_index
 from modgait.testing.browser import find_chromium, probe_report
 from modgait.testing.synthetic import synthetic_front
 
@@ -30,10 +33,10 @@ def fake_curves(n, n_legs=6, samples=50):
     return out
 
 
-def make_page(df, curves=True):
+def make_page(df, curves=True, objectives=OBJECTIVES):
     legs = [f"leg {i + 1}" for i in range(6)]
     data = report_data(df, variable_names(6), fake_curves(len(df)) if curves else None,
-                       {"robot": "hexapod", "gait": "tetrapod"}, legs, 12.0, "runs/x")
+                       {"robot": "hexapod", "gait": "tetrapod"}, legs, 12.0, "runs/x", objectives=objectives)
     cmp = {"peak_load_change_pct": -8.0, "load_change_pct": -12.0, "stability_change_pct": 20.0,
            "speed_change_pct": -5.0, "knee_changes": {"peak_load_change_pct": -3.0}, "n_pareto": {"proposed": 40,
            "comparative": 50}, "pop_size": 91, "generations": 10, "seed": 1}
@@ -98,6 +101,58 @@ def test_report_in_headless_chromium(tmp_path):
             py.append(int(pick(df, req)["eval_id"]))
         except Exception:
             py.append(None)
+    assert out["picks"] == py
+
+
+RISK2 = ("speed", "detach_risk")  # a run optimised on two objectives, one of them not the paper's
+RISK_REQS = [{}, {"prefer": "detach_risk"}, {"prefer": "speed"}, {"weights": [1, 3]}, {"min_speed": 0.3},
+             {"prefer": "load"}, {"weights": [1, 1, 1]}]
+
+
+def _risk_front():
+    df = synthetic_front(37, seed=5)
+    df["detach_risk"] = df["connector_utilisation"]  # as the run store adds the column (objectives/table.py)
+    return df
+
+
+def _py_picks(df, reqs, objectives):
+    out = []
+    for q in reqs:
+        w = q.get("weights")
+        req = PickRequest(prefer=q.get("prefer"), weights=tuple(w) if w else None, min_speed=q.get("min_speed"))
+        try:
+            out.append(int(pick(df, req, objectives)["eval_id"]))
+        except UserError:
+            out.append(None)
+    return out
+
+
+def test_page_ranks_on_the_runs_objectives():
+    df = _risk_front()
+    knee = int(df.iloc[knee_index(df, RISK2)]["eval_id"])
+    assert knee != int(df.iloc[knee_index(df)]["eval_id"])  # the front's knee differs between the objective sets
+    page, data = make_page(df, curves=False, objectives=RISK2)
+    assert f"Knee point: eval\n{knee}." in page
+    assert data["objectives"] == [{"name": "speed", "maximise": True, "phrase": "fastest"},
+                                  {"name": "detach_risk", "maximise": False, "phrase": "least detach risk"}]
+    assert '<button data-prefer="detach_risk">least detach risk</button>' in page and 'id="w-detach_risk"' in page
+    assert 'data-prefer="load"' not in page and 'id="w-load"' not in page and 'id="w-stability"' not in page
+    assert "alone they pick the knee point" in page  # no load among the objectives
+    default, _ = make_page(df, curves=False)
+    assert f"Knee point: eval\n{int(df.iloc[knee_index(df)]['eval_id'])}." in default
+    assert 'id="w-load"' in default and "alone they pick the least load" in default
+
+
+@pytest.mark.browser
+@pytest.mark.skipif(CHROMIUM is None,
+                    reason="needs /usr/bin/chromium (Debian package chromium, see scripts/system-deps.sh)")
+def test_page_picks_on_the_runs_objectives_in_chromium(tmp_path):
+    df = _risk_front()
+    page, _ = make_page(df, curves=False, objectives=RISK2)
+    out = probe_report(page, tmp_path, 0, 0, RISK_REQS)
+    assert "error" not in out, out
+    py = _py_picks(df, RISK_REQS, RISK2)
+    assert py[-2:] == [None, None] and len(set(py[:5])) >= 3  # refused as in Python; the requests differ
     assert out["picks"] == py
 
 

@@ -6,7 +6,7 @@ import pytest
 
 from modgait.analysis.pareto import PickRequest, pick_index
 from modgait.analysis.report import build_html, report_data
-from modgait.analysis.videos import ClipSettings, render_clips, video_picks
+from modgait.analysis.videos import ClipSettings, named_picks, render_clips, video_picks
 from modgait.core.errors import UserError
 from modgait.gait.params import variable_names
 from modgait.problem.config import ProblemConfig
@@ -34,6 +34,17 @@ def test_video_picks_follow_the_named_rules_then_spread() -> None:
                       (ClipSettings(fps=500), "--video-fps")):
         with pytest.raises(UserError, match=flag):
             bad.check()
+
+
+def test_video_picks_of_a_run_with_other_objectives() -> None:
+    df = synthetic_front(30, seed=3)
+    df["detach_risk"] = df["connector_utilisation"]
+    objs = ("stability", "detach_risk")
+    assert named_picks(objs) == [("knee", "knee point"), ("stability", "most stable"),
+                                 ("detach_risk", "least detach risk")]
+    want = [pick_index(df, PickRequest(prefer=p), objs) for p in ("knee", "stability", "detach_risk")]
+    assert [p for p, _ in video_picks(df, 3, objs)][:len(set(want))] == list(dict.fromkeys(want))
+    assert int(df["detach_risk"].to_numpy().argmin()) in [p for p, _ in video_picks(df, 3, objs)]
 
 
 @pytest.mark.browser

@@ -167,16 +167,19 @@ class Run:
             return st.evaluations(feasible_only=feasible_only)
 
     def knee(self) -> pd.Series:
-        """The knee point of the Pareto set (closest to the ideal point after min-max normalisation)."""
-        return self.pareto.iloc[knee_index(self.pareto)]
+        """The knee point of the Pareto set (closest to the ideal point after min-max normalisation of the run's
+        objectives)."""
+        return self.pareto.iloc[knee_index(self.pareto, self.config.objectives)]
 
-    def pick(self, prefer: str | None = None, weights: tuple[float, float, float] | None = None,
+    def pick(self, prefer: str | None = None, weights: tuple[float, ...] | None = None,
              min_speed: float | None = None, min_stability: float | None = None, max_load: float | None = None,
              success_only: bool = False, max_utilisation: float | None = None) -> pd.Series:
-        """One Pareto solution by priority: the rule of ``modgait pick`` and the report (docs/analysis.md)."""
+        """One Pareto solution by priority, ranked on the run's objectives (``weights``: one per objective, in the
+        run's order): the rule of ``modgait pick`` and the report (docs/analysis.md)."""
         return pick(self.pareto, PickRequest(prefer=prefer, weights=weights, min_speed=min_speed,
                                              min_stability=min_stability, max_load=max_load,
-                                             success_only=success_only, max_utilisation=max_utilisation))
+                                             success_only=success_only, max_utilisation=max_utilisation),
+                    self.config.objectives)
 
     def params(self, eval_id: int) -> dict[str, float]:
         """The gait parameters of evaluation `eval_id` (for ``evaluate(params=...)``)."""

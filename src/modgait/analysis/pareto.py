@@ -2,20 +2,24 @@
 
 The picking rule here is the one the HTML report implements in JavaScript (``report.py``); keep them equal.
 
-Rule (docs/analysis.md):
+Rule (docs/analysis.md). It ranks on the run's own objectives (``RunData.objectives``, in the run's order; every
+function here takes them as ``objectives``, default the paper's speed, stability, load), each objective's direction
+from the one objective table (``objectives/table.py``):
 
 1. Candidates: the Pareto set, optionally only successful solutions, optionally only solutions whose robustness
    study (``modgait robustness``) found a success rate >= min_success_rate, then the thresholds
    (speed >= min_speed, stability >= min_stability, load <= max_load, connector utilisation <= max_utilisation;
    a gait stored without a utilisation, from before the connector readouts, is no candidate under the last).
-2. Every objective is min-max normalised over the *whole* Pareto set (not only the candidates) into a
+2. Every objective of the run is min-max normalised over the *whole* Pareto set (not only the candidates) into a
    "badness" in [0, 1]: 0 = the best value in the set, 1 = the worst (speed and stability are maximised,
-   load minimised). An objective that is constant over the set normalises to 0.
-3. ``prefer`` speed | stability | load: the candidate best on that objective; ties broken by the sum of the
+   load and detach_risk minimised). An objective that is constant over the set normalises to 0.
+3. ``prefer`` one of the run's objectives: the candidate best on that objective; ties broken by the sum of the
    other normalised badnesses, then by the lowest eval_id.
    ``prefer`` knee: the candidate closest (Euclidean) to the ideal point (0, ..., 0) in normalised space.
-   ``weights`` (w_speed, w_stability, w_load): the candidate with the least sum_k w_k * badness_k / sum_k w_k.
-4. Thresholds alone (no prefer, no weights) mean "least load among those"; nothing at all means the knee.
+   ``weights`` (one per objective, in the run's order): the candidate with the least
+   sum_k w_k * badness_k / sum_k w_k.
+4. Thresholds alone (no prefer, no weights) mean "least load among those" when load is one of the run's
+   objectives, else the knee point among them; nothing at all means the knee.
 """
 
 from __future__ import annotations
@@ -34,13 +38,19 @@ from modgait.analysis.runs import load_run
 from modgait.core.atomic import atomic_write_text
 from modgait.core.errors import UserError
 from modgait.core.outputs import check_output_file
-from modgait.objectives.table import OBJECTIVES
+from modgait.objectives.table import OBJECTIVES, TABLE
 from modgait.optimize.algorithm import nondominated
 from modgait.optimize.knee import argmin_tiebreak, minimised, normalised_badness
 from modgait.optimize.knee import knee_index as knee_index  # re-exported: the knee rule is optimize/knee.py's
 from modgait.store.runstore import RunStore
 
-PREFER_CHOICES = ("speed", "stability", "load", "knee")
+
+def prefer_choices(objectives: Sequence[str] = OBJECTIVES) -> tuple[str, ...]:
+    """What ``prefer`` may name for a run optimised on `objectives`: each of them, or knee."""
+    return (*objectives, "knee")
+
+
+PREFER_CHOICES = prefer_choices()  # the paper's objectives: speed, stability, load, knee
 
 
 def pareto_subset(df: pd.DataFrame, objectives: Sequence[str] = OBJECTIVES,
@@ -67,8 +77,8 @@ class PickRequest:
     success_only: bool = False
     min_success_rate: float | None = None  # robustness: success in at least this share of the sampled worlds
 
-    def describe(self) -> str:
-        """One line saying which rule was applied."""
+    def describe(self, objectives: Sequence[str] = OBJECTIVES) -> str:
+        """One line saying which rule was applied (on a run optimised on `objectives`)."""
         parts = []
         if self.success_only:
             parts.append("successful only")
@@ -82,54 +92,58 @@ class PickRequest:
             parts.append(f"load <= {self.max_load:g}")
         if self.max_utilisation is not None:
             parts.append(f"connector utilisation <= {self.max_utilisation:g}")
-        mode = self.mode()
+        mode = self.mode(objectives)
         if mode == "weights":
-            w = ", ".join(f"{k}={v:g}" for k, v in zip(OBJECTIVES, self.weights or (), strict=False))
+            w = ", ".join(f"{k}={v:g}" for k, v in zip(objectives, self.weights or (), strict=False))
             rule = f"least weighted normalised badness ({w})"
         elif mode == "knee":
             rule = "knee point (closest to the ideal point after min-max normalisation)"
         else:
-            rule = {"speed": "fastest", "stability": "most stable", "load": "least load"}[mode]
+            rule = TABLE[mode].phrase if mode in TABLE else f"best {mode}"
         return rule + (" among " + ", ".join(parts) if parts else "")
 
-    def mode(self) -> str:
-        """speed | stability | load | knee | weights."""
+    def mode(self, objectives: Sequence[str] = OBJECTIVES) -> str:
+        """An objective's name (prefer it), knee or weights, for a run optimised on `objectives`."""
         if self.weights is not None:
             return "weights"
         if self.prefer is not None:
             return self.prefer
         if any(v is not None for v in (self.min_speed, self.min_stability, self.max_load, self.max_utilisation)):
-            return "load"
+            return "load" if "load" in objectives else "knee"
         return "knee"
 
 
-def parse_weights(text: str, objectives: Sequence[str] = OBJECTIVES) -> tuple[float, ...]:
-    """`1,1,2` -> (1.0, 1.0, 2.0), one non-negative weight per objective (speed, stability, load)."""
+def parse_weights(text: str, objectives: Sequence[str] | None = OBJECTIVES) -> tuple[float, ...]:
+    """`1,1,2` -> (1.0, 1.0, 2.0), one non-negative weight per objective (None: any count, checked later by
+    `validate_request` against the run's objectives)."""
     try:
         w = tuple(float(v) for v in text.split(","))
     except ValueError:
         raise UserError(f"--weights: '{text}' must be comma-separated numbers, e.g. 1,1,2") from None
-    if len(w) != len(objectives):
+    if objectives is not None and len(w) != len(objectives):
         raise UserError(f"--weights: give {len(objectives)} weights ({', '.join(objectives)}), got {len(w)}")
     if any(v < 0 or not np.isfinite(v) for v in w) or sum(w) <= 0:
         raise UserError("--weights: weights must be finite, >= 0, and not all zero")
     return w
 
 
-def validate_request(req: PickRequest) -> None:
-    """Raise a UserError for a contradictory or unknown request."""
+def validate_request(req: PickRequest, objectives: Sequence[str] = OBJECTIVES) -> None:
+    """Raise a UserError for a contradictory or unknown request (on a run optimised on `objectives`)."""
     if req.prefer is not None and req.weights is not None:
         raise UserError("pick: use either --prefer or --weights, not both")
-    if req.prefer is not None and req.prefer not in PREFER_CHOICES:
-        raise UserError(f"--prefer: '{req.prefer}' is not one of {', '.join(PREFER_CHOICES)}")
+    choices = prefer_choices(objectives)
+    if req.prefer is not None and req.prefer not in choices:
+        why = f"not an objective of this run ({', '.join(objectives)})" if req.prefer in TABLE else "unknown"
+        raise UserError(f"--prefer: '{req.prefer}' is {why}; choose one of {', '.join(choices)}")
     if req.max_utilisation is not None and not (np.isfinite(req.max_utilisation) and req.max_utilisation > 0):
         raise UserError(f"--max-utilisation: {req.max_utilisation:g} must be a positive number (1 = the locks' "
                         "capacity), e.g. 0.8")
     if req.min_success_rate is not None and not 0.0 <= req.min_success_rate <= 1.0:
         raise UserError(f"--min-success-rate: {req.min_success_rate:g} must be a share in [0, 1], e.g. 0.9")
     if req.weights is not None:
-        if len(req.weights) != len(OBJECTIVES):
-            raise UserError(f"--weights: give {len(OBJECTIVES)} weights (speed, stability, load)")
+        if len(req.weights) != len(objectives):
+            raise UserError(f"--weights: give {len(objectives)} weights, one per objective of the run "
+                            f"({', '.join(objectives)}), got {len(req.weights)}")
         if any(v < 0 for v in req.weights) or sum(req.weights) <= 0:
             raise UserError("--weights: weights must be >= 0 and not all zero")
 
@@ -154,42 +168,45 @@ def candidates_mask(df: pd.DataFrame, req: PickRequest) -> NDArray[np.bool_]:
     return m
 
 
-def pick_index(pareto: pd.DataFrame, req: PickRequest) -> int:
-    """Positional index (into `pareto`) of the solution the rule chooses; UserError if none qualifies."""
-    validate_request(req)
+def pick_index(pareto: pd.DataFrame, req: PickRequest, objectives: Sequence[str] = OBJECTIVES) -> int:
+    """Positional index (into `pareto`) of the solution the rule chooses, ranked on `objectives` (the run's);
+    UserError if none qualifies."""
+    validate_request(req, objectives)
     if pareto.empty:
         raise UserError("pick: the run's Pareto set is empty (no feasible solution was found)")
-    bad = normalised_badness(pareto, OBJECTIVES)
+    bad = normalised_badness(pareto, objectives)
     mask = candidates_mask(pareto, req)
     if not mask.any():
-        raise UserError(f"pick: no Pareto solution satisfies {req.describe()}; relax the thresholds")
+        raise UserError(f"pick: no Pareto solution satisfies {req.describe(objectives)}; relax the thresholds")
     pos = np.flatnonzero(mask)
     sub = pareto.iloc[pos]
     b = bad[pos]
-    mode = req.mode()
+    mode = req.mode(objectives)
     if mode == "knee":
         k = argmin_tiebreak(np.linalg.norm(b, axis=1), sub)
     elif mode == "weights":
         w = np.asarray(req.weights, dtype=float)
         k = argmin_tiebreak(b @ w / w.sum(), sub)
     else:
-        j = OBJECTIVES.index(mode)
+        j = list(objectives).index(mode)
         k = argmin_tiebreak(b[:, j], sub, second=b.sum(axis=1) - b[:, j])
     return int(pos[k])
 
 
-def pick(pareto: pd.DataFrame, req: PickRequest) -> pd.Series:
-    """The chosen row of the Pareto set."""
-    return pareto.iloc[pick_index(pareto, req)]
+def pick(pareto: pd.DataFrame, req: PickRequest, objectives: Sequence[str] = OBJECTIVES) -> pd.Series:
+    """The chosen row of the Pareto set, ranked on `objectives` (the run's)."""
+    return pareto.iloc[pick_index(pareto, req, objectives)]
 
 
 def pick_from_run(run: object, req: PickRequest, eval_id: int | None = None,
                   params_out: object = None) -> dict[str, object]:
-    """Pick from a run's Pareto set (or show `eval_id`); the JSON-friendly record printed by `modgait pick`."""
+    """Pick from a run's Pareto set, ranked on the run's own objectives (or show `eval_id`); the JSON-friendly
+    record printed by `modgait pick`."""
     if params_out is not None:
         check_output_file(Path(str(params_out)), "--params-out")
-    validate_request(req)
     data = load_run(Path(str(run)))
+    objectives = data.objectives
+    validate_request(req, objectives)
     pareto = data.pareto
     with RunStore(data.run_dir) as st:
         robust = robust_data(st, pareto)  # the robustness study, or a robust run's own worlds
@@ -208,8 +225,8 @@ def pick_from_run(run: object, req: PickRequest, eval_id: int | None = None,
         rule = f"eval_id {eval_id} as asked"
         in_pareto = bool((pareto["eval_id"] == eval_id).any())
     else:
-        row = pick(pareto, req)
-        rule = req.describe()
+        row = pick(pareto, req, objectives)
+        rule = req.describe(objectives)
         in_pareto = True
     params = {k: float(row[k]) for k in data.variables}
     metric_keys = ("speed", "stability", "load", "peak_load", "max_connector_force_n", "max_bending_moment_nm",
@@ -227,7 +244,8 @@ def pick_from_run(run: object, req: PickRequest, eval_id: int | None = None,
         if isinstance(v, int | float) and np.isfinite(v):
             metrics[k] = int(v) if k == "samples" else float(v)
     out: dict[str, object] = {"eval_id": int(row["eval_id"]), "rule": rule, "in_pareto": in_pareto,
-                              "n_pareto": int(len(pareto)), "run": str(data.run_dir), "problem": data.label(),
+                              "n_pareto": int(len(pareto)), "objectives": list(objectives), "run": str(data.run_dir),
+                              "problem": data.label(),
                               "params": params, "metrics": metrics}
     if params_out is not None:
         atomic_write_text(Path(str(params_out)), json.dumps({"params": params, "eval_id": out["eval_id"],

@@ -5,8 +5,14 @@
   "use strict";
   var DATA = JSON.parse(document.getElementById("modgait-data").textContent);
   var S = DATA.solutions;
-  var OBJ = ["speed", "stability", "load"];
-  var MAXIMISE = { speed: true, stability: true, load: false };
+  /* The run's objectives, which picking ranks on (DATA.objectives: name, maximise, phrase from the objective table;
+     a page without them ranks on the paper's three). */
+  var OBJS = DATA.objectives || [{ name: "speed", maximise: true, phrase: "fastest" },
+    { name: "stability", maximise: true, phrase: "most stable" }, { name: "load", maximise: false, phrase: "least load" }];
+  var OBJ = OBJS.map(function (o) { return o.name; });
+  var MAXIMISE = {}, PHRASE = {};
+  OBJS.forEach(function (o) { MAXIMISE[o.name] = o.maximise; PHRASE[o.name] = o.phrase; });
+  function sum(a) { return a.reduce(function (x, y) { return x + y; }, 0); }
   var PARETO_TRACES = 2; // traces 0 (successful) and 1 (failed) are the Pareto set; 2 is the selection marker
 
   function minimised(s, k) { return MAXIMISE[k] ? -s.metrics[k] : s.metrics[k]; }
@@ -38,7 +44,7 @@
     if (req.weights) return "weights";
     if (req.prefer) return req.prefer;
     if (req.min_speed != null || req.min_stability != null || req.max_load != null ||
-        req.max_utilisation != null) return "load";
+        req.max_utilisation != null) return OBJ.indexOf("load") >= 0 ? "load" : "knee";
     return "knee";
   }
   function describe(req) {
@@ -55,7 +61,7 @@
     } else if (m === "knee") {
       rule = "knee point (closest to the ideal point after min-max normalisation)";
     } else {
-      rule = { speed: "fastest", stability: "most stable", load: "least load" }[m];
+      rule = PHRASE[m] || "best " + m;
     }
     return rule + (parts.length ? " among " + parts.join(", ") : "");
   }
@@ -64,9 +70,13 @@
     var rule = describe(req);
     if (req.weights) {
       var sw = req.weights.reduce(function (a, b) { return a + b; }, 0);
-      if (req.weights.length !== 3 || sw <= 0 || req.weights.some(function (w) { return !(w >= 0); })) {
-        return { error: "weights must be three numbers >= 0, not all zero", rule: rule };
+      if (req.weights.length !== OBJ.length || sw <= 0 || req.weights.some(function (w) { return !(w >= 0); })) {
+        return { error: "weights must be " + OBJ.length + " numbers >= 0, not all zero", rule: rule };
       }
+    }
+    if (req.prefer && req.prefer !== "knee" && OBJ.indexOf(req.prefer) < 0) {
+      return { error: "prefer: '" + req.prefer + "' is not an objective of this run (" + OBJ.join(", ") + ")",
+        rule: rule };
     }
     var idx = [];
     S.forEach(function (s, i) {
@@ -84,12 +94,12 @@
     if (m === "knee") {
       i = argminTie(idx, function (i) { return Math.hypot.apply(null, B[i]); });
     } else if (m === "weights") {
-      var w = req.weights, tot = w[0] + w[1] + w[2];
-      i = argminTie(idx, function (i) { return (B[i][0] * w[0] + B[i][1] * w[1] + B[i][2] * w[2]) / tot; });
+      var w = req.weights, tot = sum(w);
+      i = argminTie(idx, function (i) { return sum(B[i].map(function (b, k) { return b * w[k]; })) / tot; });
     } else {
       var j = OBJ.indexOf(m);
       i = argminTie(idx, function (i) { return B[i][j]; },
-        function (i) { return B[i][0] + B[i][1] + B[i][2] - B[i][j]; });
+        function (i) { return sum(B[i]) - B[i][j]; });
     }
     return { index: i, rule: rule };
   }
@@ -239,7 +249,7 @@
       Math.round(100 * r.torque_violation_rate) + " %";
     var data = [], shapes = [], layout = { margin: { l: 40, r: 10, t: 30, b: 40 }, height: 230, showlegend: false,
       title: { text: "objectives over the sampled worlds (line: nominal)", font: { size: 13 } } };
-    OBJ.forEach(function (k, j) {
+    ["speed", "stability", "load"].forEach(function (k, j) {  /* what a robustness study records */
       var ax = j ? String(j + 1) : "";
       var ok = r.worlds.ok ? r.worlds[k].filter(function (_, n) { return r.worlds.ok[n]; }) : r.worlds[k];
       data.push({ type: "histogram", x: ok, name: k, xaxis: "x" + ax, yaxis: "y" + ax, nbinsx: 15,
@@ -288,7 +298,7 @@
       min_speed: num("min-speed"), min_stability: num("min-stability"), max_load: num("max-load"),
       max_utilisation: num("max-utilisation"), min_success_rate: num("min-success-rate") };
     if (useWeights) {
-      req.weights = ["w-speed", "w-stability", "w-load"].map(function (id) { return Number(document.getElementById(id).value); });
+      req.weights = OBJ.map(function (k) { return Number(document.getElementById("w-" + k).value); });
     } else if (prefer) {
       req.prefer = prefer;
     }

@@ -31,7 +31,7 @@ from modgait.core.errors import UserError
 from modgait.core.jsonsafe import json_safe
 from modgait.core.outputs import check_output_file
 from modgait.core.validation import read_json
-from modgait.objectives.table import OBJECTIVES
+from modgait.objectives.table import OBJECTIVES, TABLE
 from modgait.robot.assembly import build_robot
 from modgait.solution.curves import solution_curves
 from modgait.store.runstore import RunStore
@@ -84,13 +84,16 @@ def _slip(row: pd.Series) -> str:
 
 def report_data(pareto: pd.DataFrame, variables: Sequence[str], curves: Sequence[dict[str, Any]] | None,
                 info: dict[str, Any], legs: Sequence[str], torque_max_nm: float, run_arg: str,
-                robust: dict[int, dict[str, Any]] | None = None) -> dict[str, Any]:
+                robust: dict[int, dict[str, Any]] | None = None,
+                objectives: Sequence[str] = OBJECTIVES) -> dict[str, Any]:
     """The JSON the page embeds (one record per Pareto solution, in the order of `pareto`).
 
     `variables`: the run's decision-variable names in vector order (RunStore.variables()); `robust`: each studied
-    solution's robustness (analysis.robustness.robust_data), by eval_id.
+    solution's robustness (analysis.robustness.robust_data), by eval_id; `objectives`: the run's, which the page's
+    picking ranks on (their directions and names from the objective table).
     """
     params = list(variables)
+    shown = (*OBJECTIVES, *(o for o in objectives if o not in OBJECTIVES), "connector_utilisation")
     sols = []
     for i, (_, row) in enumerate(pareto.iterrows()):
         m_all = {k: json_safe(row[k]) for k in METRIC_KEYS if k in row.index}
@@ -98,13 +101,14 @@ def report_data(pareto: pd.DataFrame, variables: Sequence[str], curves: Sequence
             "eval_id": int(row["eval_id"]),
             "success": bool(row["success"]),
             "params": {c: round(float(row[c]), 5) for c in params},
-            "metrics": {k: json_safe(row[k]) for k in (*OBJECTIVES, "connector_utilisation") if k in row.index},
+            "metrics": {k: json_safe(row[k]) for k in shown if k in row.index},
             "metrics_all": m_all,
             "hover": hover_text(row, params),
             "curves": (curves[i] if curves is not None and i < len(curves) else None),
             "robust": (robust or {}).get(int(row["eval_id"])),
         })
-    return {"solutions": sols, "legs": list(legs), "torque_max_nm": torque_max_nm, "info": info,
+    objs = [{"name": o, "maximise": TABLE[o].maximised, "phrase": TABLE[o].phrase} for o in objectives]
+    return {"solutions": sols, "objectives": objs, "legs": list(legs), "torque_max_nm": torque_max_nm, "info": info,
             "run_arg": run_arg, "curves_note": "curves were not computed (report --no-curves)" if curves is None
             else "the re-simulation of this solution failed"}
 
@@ -175,7 +179,8 @@ margin:6px 0;padding:6px 8px}code{background:#f1f1f1;padding:0 3px}
 """
 
 
-def videos_section(clips: Sequence[dict[str, Any]], solutions: Sequence[dict[str, Any]]) -> str:
+def videos_section(clips: Sequence[dict[str, Any]], solutions: Sequence[dict[str, Any]],
+                   objectives: Sequence[str] = OBJECTIVES) -> str:
     """HTML of the clips (inline data URIs), each captioned with its label, eval_id and objectives."""
     if not clips:
         return ""
@@ -183,7 +188,7 @@ def videos_section(clips: Sequence[dict[str, Any]], solutions: Sequence[dict[str
     figs = []
     for c in clips:
         m = by_id.get(c["eval_id"], {}).get("metrics", {})
-        obj = " · ".join(f"{k} {m[k]:.3f}" for k in OBJECTIVES if isinstance(m.get(k), int | float))
+        obj = " · ".join(f"{k} {m[k]:.3f}" for k in objectives if isinstance(m.get(k), int | float))
         figs.append(f'<figure data-eval="{int(c["eval_id"])}"><video muted loop playsinline controls preload="auto" '
                     f'src="{html.escape(c["src"])}"></video><figcaption><b>{html.escape(c["label"])}</b> · eval '
                     f'{int(c["eval_id"])} · {html.escape(obj)}</figcaption></figure>')
@@ -202,10 +207,17 @@ def build_html(data: dict[str, Any], title: str, compare: dict[str, Any] | None,
 
     n = len(data["solutions"])
     n_ok = sum(1 for s in data["solutions"] if s["success"])
+    objectives = [o["name"] for o in data.get("objectives") or ()] or list(OBJECTIVES)
     knee = ""
     if n:
         df = pd.DataFrame([{**s["metrics"], "eval_id": s["eval_id"]} for s in data["solutions"]])
-        knee = str(data["solutions"][knee_index(df)]["eval_id"])
+        knee = str(data["solutions"][knee_index(df, objectives)]["eval_id"])
+    buttons = "".join(f'<button data-prefer="{html.escape(o)}">{html.escape(TABLE[o].phrase)}</button>'
+                      for o in objectives)
+    weights = "\n".join(f'{html.escape(o)} <input id="w-{html.escape(o)}" type="number" value="1" min="0" step="0.1">'
+                        for o in objectives)
+    alone = "the least load" if "load" in objectives else "the knee point"
+    ranked = html.escape(", ".join(objectives))
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>
 <meta name="viewport" content="width=device-width, initial-scale=1"><style>{CSS}</style>
@@ -216,21 +228,18 @@ def build_html(data: dict[str, Any], title: str, compare: dict[str, Any] | None,
 <section><div id="pareto"></div>
 <p class="muted">Pareto set: {n} solutions, {n_ok} successful (green), {n - n_ok} failed (red). Knee point: eval
 {knee}. Hover a point for its gait parameters and metrics; click it to show its gait diagram and curves.</p>
-{videos_section(videos, data["solutions"])}</section>
+{videos_section(videos, data["solutions"], objectives)}</section>
 <section><h3>Robustness</h3>{robustness_html or ROBUSTNESS_NONE}</section>
 <section><h3>Run</h3>{info_section(data["info"])}</section>
 <section><h3>Proposed vs comparative method</h3>{compare_section(compare)}</section>
 </div>
 <div>
 <section class="controls"><h3>Pick by priority</h3>
-<div><button data-prefer="speed">fastest</button><button data-prefer="stability">most stable</button>
-<button data-prefer="load">least load</button><button data-prefer="knee">knee point</button></div>
+<div>{buttons}<button data-prefer="knee">knee point</button></div>
 <fieldset><legend>weights (higher = more important)</legend>
-speed <input id="w-speed" type="number" value="1" min="0" step="0.1">
-stability <input id="w-stability" type="number" value="1" min="0" step="0.1">
-load <input id="w-load" type="number" value="1" min="0" step="0.1">
+{weights}
 <button id="pick-weights">pick by weights</button></fieldset>
-<fieldset><legend>thresholds (empty = none); alone they pick the least load</legend>
+<fieldset><legend>thresholds (empty = none); alone they pick {alone}</legend>
 speed &ge; <input id="min-speed" type="number" step="0.01"> stability &ge; <input id="min-stability" type="number"
 step="0.01"> load &le; <input id="max-load" type="number" step="0.01"> connector utilisation &le; <input
 id="max-utilisation" type="number" step="0.05" min="0">
@@ -238,7 +247,8 @@ id="max-utilisation" type="number" step="0.05" min="0">
 success rate &ge; <input id="min-success-rate" type="number" step="0.05" min="0" max="1">
 <button id="pick-thresholds">pick</button></fieldset>
 <div id="pick-result" class="muted"></div>
-<p class="muted">Rule: objectives are min-max normalised over the Pareto set (0 = best, 1 = worst); a preferred
+<p class="muted">Rule: the run's objectives ({ranked}) are min-max normalised over the
+Pareto set (0 = best, 1 = worst); a preferred
 objective takes the best candidate on it (ties: the rest, then the lowest id); weights take the least weighted mean
 of the normalised values; the knee point is the candidate closest to the ideal point. The same picking from the
 shell: <code>modgait pick RUN --prefer knee</code>, <code>--weights 1,1,2</code>, <code>--min-speed X</code>,
@@ -330,7 +340,7 @@ def write_report(run: Any, out: Any = None, curves: bool = True, n_samples: int 
         info["re-simulation check"] = (f"curves reproduce the stored f_load of {len(diffs)}/{len(cv)} solutions "
                                        f"(max |difference| {worst:.2g})" + ("" if worst <= 1e-6 else
                                                                             " — WARNING: not deterministic"))
-    clips = render_clips(data.problem, pareto, params, videos, clip, str(run)) if videos else []
+    clips = render_clips(data.problem, pareto, params, videos, clip, str(run), data.objectives) if videos else []
     if clips:
         info["videos"] = (f"{len(clips)} clips of {clip.seconds:g} s at {clip.fps:g} fps, {clip.size} "
                           f"(MuJoCo, headless), {sum(c['bytes'] for c in clips) / 1e6:.1f} MB inline")
@@ -339,13 +349,15 @@ def write_report(run: Any, out: Any = None, curves: bool = True, n_samples: int 
     if o.robust_samples:
         info["robust optimisation"] = (f"{o.robust_stat} of each objective over {o.robust_samples} worlds per "
                                        f"candidate, constraints in {o.robust_share:g} of them")
-    page_data = report_data(pareto, params, cv, info, legs, data.problem.objectives.torque_max_nm, str(run), robust)
+    page_data = report_data(pareto, params, cv, info, legs, data.problem.objectives.torque_max_nm, str(run), robust,
+                            data.objectives)
     title = f"modgait report: {data.label()}"
-    knee_row = pareto.iloc[knee_index(pareto)] if len(pareto) else None
+    knee = knee_index(pareto, data.objectives) if len(pareto) else None  # on the run's own objectives
+    knee_row = pareto.iloc[knee] if knee is not None else None
     page = build_html(page_data, title, compare, clips, nominal_vs_robust(knee_row, robust, bool(o.robust_samples)))
     write_html(path, page)
     files: list[Any] = [path]
-    if len(pareto):
-        knee = int(pareto.iloc[knee_index(pareto)]["eval_id"])
-        files += pareto_3d(pareto, data.run_dir / "pareto3d", title=data.label(), knee_eval_id=knee)
+    if knee is not None:
+        files += pareto_3d(pareto, data.run_dir / "pareto3d", title=data.label(),
+                           knee_eval_id=int(pareto.iloc[knee]["eval_id"]))
     return files

@@ -110,7 +110,8 @@ def print_regression(res: RegressionResult, console: Console | None = None) -> N
 def print_pick(out: Mapping[str, Any], console: Console | None = None) -> None:
     """The chosen solution: its eval_id, the rule, its parameters and metrics."""
     console = console or Console()
-    console.print(f"eval_id {out['eval_id']}  ({out['rule']}; {out['problem']}; "
+    ranked = f"; ranked on {', '.join(out['objectives'])}" if out.get("objectives") else ""
+    console.print(f"eval_id {out['eval_id']}  ({out['rule']}{ranked}; {out['problem']}; "
                   f"{'in' if out['in_pareto'] else 'not in'} the Pareto set of {out['n_pareto']})")
     t = Table(show_header=False)
     t.add_column("k")

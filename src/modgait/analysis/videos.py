@@ -1,7 +1,8 @@
 """Short clips of chosen Pareto solutions for the report (``report --videos N``), rendered headless and inlined.
 
-The clips are the knee point, the fastest and the least-load gait (then the most stable one, then the solutions
-farthest from those already chosen in the normalised objective space), each rendered by ``modgait render``'s
+The clips are the knee point and the best gait on each of the run's objectives (for the paper's: the fastest, the
+least-load, then the most stable gait; then the solutions farthest from those already chosen in the normalised
+space of the run's objectives), each rendered by ``modgait render``'s
 code (MuJoCo offscreen through Mesa, H.264 mp4) and embedded as a ``data:`` URI, so the page stays one file.
 """
 
@@ -10,6 +11,7 @@ from __future__ import annotations
 import base64
 import math
 import tempfile
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,14 +21,14 @@ import pandas as pd
 
 from modgait.analysis.pareto import PickRequest, pick_index
 from modgait.core.errors import UserError
-from modgait.objectives.table import OBJECTIVES
+from modgait.objectives.table import OBJECTIVES, TABLE
 from modgait.optimize.knee import normalised_badness
 from modgait.problem.config import ProblemConfig
 from modgait.sim.render import parse_size
 from modgait.solution.render import render_solution
 from modgait.solution.source import SolutionSource
 
-NAMED = (("knee", "knee point"), ("speed", "fastest"), ("load", "least load"), ("stability", "most stable"))
+CLIP_ORDER = ("speed", "load", "stability")  # the paper's objectives first in this order, then the run's others
 MAX_VIDEOS = 12
 
 
@@ -50,22 +52,29 @@ class ClipSettings:
             raise UserError("--video-size" + str(exc).removeprefix("--size")) from None
 
 
-def video_picks(pareto: pd.DataFrame, n: int) -> list[tuple[int, str]]:
+def named_picks(objectives: Sequence[str] = OBJECTIVES) -> list[tuple[str, str]]:
+    """(prefer, label) of the named clips of a run optimised on `objectives`: the knee point, then the best on each."""
+    order = [o for o in CLIP_ORDER if o in objectives] + [o for o in objectives if o not in CLIP_ORDER]
+    return [("knee", "knee point")] + [(o, TABLE[o].phrase) for o in order]
+
+
+def video_picks(pareto: pd.DataFrame, n: int, objectives: Sequence[str] = OBJECTIVES) -> list[tuple[int, str]]:
     """(positional index into `pareto`, label) of the `n` solutions to film; a solution chosen twice gets both labels.
 
-    Order: knee point, fastest, least load, most stable, then farthest-point sampling in the min-max normalised
-    objective space (each next one is the solution farthest from every one chosen so far).
+    Order (`named_picks`): knee point, then the best on each of the run's `objectives` (fastest, least load, most
+    stable for the paper's), then farthest-point sampling in the min-max normalised objective space (each next one
+    is the solution farthest from every one chosen so far).
     """
     if n < 0 or n > MAX_VIDEOS:
         raise UserError(f"--videos: {n} must be between 0 and {MAX_VIDEOS}")
     if n == 0 or pareto.empty:
         return []
     labels: dict[int, list[str]] = {}
-    for prefer, label in NAMED:
+    for prefer, label in named_picks(objectives):
         if len(labels) == n:
             break
-        labels.setdefault(pick_index(pareto, PickRequest(prefer=prefer)), []).append(label)
-    bad = normalised_badness(pareto, [o for o in OBJECTIVES if o in pareto.columns])
+        labels.setdefault(pick_index(pareto, PickRequest(prefer=prefer), objectives), []).append(label)
+    bad = normalised_badness(pareto, objectives)
     while len(labels) < min(n, len(pareto)):
         chosen = np.array(list(labels))
         dist = np.linalg.norm(bad[:, None, :] - bad[None, chosen, :], axis=-1).min(axis=1)
@@ -75,12 +84,14 @@ def video_picks(pareto: pd.DataFrame, n: int) -> list[tuple[int, str]]:
 
 
 def render_clips(problem: ProblemConfig, pareto: pd.DataFrame, variables: list[str], n: int,
-                 settings: ClipSettings = ClipSettings(), run: str = "") -> list[dict[str, Any]]:
-    """Render the clips of `video_picks` and return them as {eval_id, label, src (data URI), frames, seconds, bytes}."""
+                 settings: ClipSettings = ClipSettings(), run: str = "",
+                 objectives: Sequence[str] = OBJECTIVES) -> list[dict[str, Any]]:
+    """Render the clips of `video_picks` (on the run's `objectives`) and return them as {eval_id, label, src (data
+    URI), frames, seconds, bytes}."""
     settings.check()
     clips = []
     with tempfile.TemporaryDirectory(prefix="modgait-clips-") as tmp:
-        for pos, label in video_picks(pareto, n):
+        for pos, label in video_picks(pareto, n, objectives):
             row = pareto.iloc[pos]
             eval_id = int(row["eval_id"])
             src = SolutionSource(problem, row[variables].to_numpy(dtype=float), None,

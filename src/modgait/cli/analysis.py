@@ -169,8 +169,10 @@ def report(
 @app.command()
 def pick(
     run: RunArg,
-    prefer: Annotated[str | None, typer.Option("--prefer", help="speed | stability | load | knee")] = None,
-    weights: Annotated[str | None, typer.Option("--weights", help="speed,stability,load weights, e.g. 1,1,2")] = None,
+    prefer: Annotated[str | None, typer.Option("--prefer", help="one of the run's objectives (speed | stability | "
+                                               "load | detach_risk) or knee")] = None,
+    weights: Annotated[str | None, typer.Option("--weights", help="one weight per objective of the run, in its "
+                                                "order, e.g. 1,1,2 for speed,stability,load")] = None,
     min_speed: Annotated[float | None, typer.Option("--min-speed", help="only solutions with speed >= X")] = None,
     min_stability: Annotated[float | None, typer.Option("--min-stability", help="stability >= X")] = None,
     max_load: Annotated[float | None, typer.Option("--max-load", help="load <= X")] = None,
@@ -188,9 +190,9 @@ def pick(
     """Choose one Pareto solution by priority (the report's rule) and print it with its eval_id."""
     from modgait.analysis.pareto import PickRequest, parse_weights, pick_from_run  # deferred: pandas, pymoo
 
-    req = PickRequest(prefer=prefer, weights=parse_weights(weights) if weights else None, min_speed=min_speed,
+    req = PickRequest(prefer=prefer, weights=parse_weights(weights, None) if weights else None, min_speed=min_speed,
                       min_stability=min_stability, max_load=max_load, max_utilisation=max_utilisation,
-                      success_only=success_only, min_success_rate=min_success_rate)
+                      success_only=success_only, min_success_rate=min_success_rate)  # counted against the run's
     out = pick_from_run(run, req, eval_id, params_out)
     if json_out:
         print(json.dumps(out))

@@ -31,6 +31,12 @@ class Objective:
     hv_ref: float  # hypervolume reference value in J space (minimised), see docs/optimize.md
     failed: float  # natural value recorded for a failed evaluation (finite, worse than any real gait)
     metric: str = ""  # the Metrics field / store column holding its natural value when not its own name
+    best: str = ""  # the best solution on it in words: `pick --prefer`, the report's buttons and clips
+
+    @property
+    def phrase(self) -> str:
+        """The best solution on this objective in words, e.g. 'fastest' (default: 'best NAME')."""
+        return self.best or f"best {self.name}"
 
     @property
     def sign(self) -> float:
@@ -46,12 +52,12 @@ class Objective:
 TABLE: dict[str, Objective] = {
     o.name: o
     for o in (
-        Objective("speed", "max", "f_speed (normalised, max)", hv_ref=0.5, failed=-1.0),
-        Objective("stability", "max", "f_stability (max)", hv_ref=0.5, failed=-1.0),
-        Objective("load", "min", "f_load (x W, min)", hv_ref=6.0, failed=10.0),
+        Objective("speed", "max", "f_speed (normalised, max)", hv_ref=0.5, failed=-1.0, best="fastest"),
+        Objective("stability", "max", "f_stability (max)", hv_ref=0.5, failed=-1.0, best="most stable"),
+        Objective("load", "min", "f_load (x W, min)", hv_ref=6.0, failed=10.0, best="least load"),
         # the robot's connector utilisation (Metrics.connector_utilisation, docs/connectors.md); u = 1 opens a lock
         Objective("detach_risk", "min", "detach risk (connector utilisation, min)", hv_ref=2.0, failed=10.0,
-                  metric="connector_utilisation"),
+                  metric="connector_utilisation", best="least detach risk"),
     )
 }
 OBJECTIVES: tuple[str, ...] = ("speed", "stability", "load")  # the paper's objectives: the default, the order of J
