@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from modgait.analysis.pareto import PickRequest, pick_from_run
+from modgait.api import load_run
 from modgait.core.errors import UserError
 from modgait.optimize.robust import robust_metrics
 from modgait.optimize.robustness import study_robustness
@@ -377,6 +378,17 @@ def test_robustness_cli_json_store_pick_and_world_seed(nominal_run, tmp_path):
     top = max(rates.values())
     picked = pick_from_run(run, PickRequest(prefer="speed", min_success_rate=top))
     assert rates[picked["eval_id"]] >= top
+    # the Python API's Run.pick: the same rule, the same success rates and the same errors
+    api_run = load_run(run)
+    row = api_run.pick(prefer="speed", min_success_rate=top)
+    assert int(row["eval_id"]) == picked["eval_id"]
+    assert row["success_rate"] == rates[picked["eval_id"]] and row["samples"] == 4
+    assert int(api_run.pick(min_success_rate=0.0)["eval_id"]) == best["eval_id"]
+    with pytest.raises(UserError, match=r"^--min-success-rate: 1.01 must be a share in \[0, 1\], e.g. 0.9$"):
+        api_run.pick(min_success_rate=1.01)
+    if top < 1.0:  # above every gait's rate: no candidate, as the CLI says
+        with pytest.raises(UserError, match=r"^pick: no Pareto solution satisfies knee point .* among success rate >="):
+            api_run.pick(min_success_rate=min(1.0, top + 0.01))
     # bad input: one line, exit 2, nothing written
     for args, msg in ((["--samples", "0"], "--samples: 0 must be in"), (["--solutions", "3,x"], "--solutions"),
                       (["--solutions", "99999"], "eval_id 99999 is not in the run")):
@@ -402,6 +414,10 @@ def test_old_store_without_robustness_tables_reads_empty(nominal_run):
         assert st.robustness().empty and st.robustness_samples().empty
     with pytest.raises(UserError, match="no robustness results yet"):
         pick_from_run(nominal_run, PickRequest(min_success_rate=0.5))
+    with pytest.raises(UserError, match=r"^--min-success-rate: .* has no robustness results yet; run `modgait "
+                                        r"robustness .*` first$"):
+        load_run(nominal_run).pick(min_success_rate=0.5)
+    assert "success_rate" not in load_run(nominal_run).pick().index  # without the option: the plain Pareto set
 
 
 def test_render_in_a_world_equals_evaluate_in_it(tmp_path):

@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from modgait.analysis.pareto import PickRequest, knee_index, pick
+from modgait.analysis.pareto import PickRequest, knee_index, pick, validate_request, with_success_rates
 from modgait.analysis.runs import RunData
 from modgait.analysis.runs import load_run as _load_run_data
 from modgait.core.errors import UserError
@@ -173,13 +173,17 @@ class Run:
 
     def pick(self, prefer: str | None = None, weights: tuple[float, ...] | None = None,
              min_speed: float | None = None, min_stability: float | None = None, max_load: float | None = None,
-             success_only: bool = False, max_utilisation: float | None = None) -> pd.Series:
+             success_only: bool = False, max_utilisation: float | None = None,
+             min_success_rate: float | None = None) -> pd.Series:
         """One Pareto solution by priority, ranked on the run's objectives (``weights``: one per objective, in the
-        run's order): the rule of ``modgait pick`` and the report (docs/analysis.md)."""
-        return pick(self.pareto, PickRequest(prefer=prefer, weights=weights, min_speed=min_speed,
-                                             min_stability=min_stability, max_load=max_load,
-                                             success_only=success_only, max_utilisation=max_utilisation),
-                    self.config.objectives)
+        run's order): the rule of ``modgait pick`` and the report (docs/analysis.md). ``min_success_rate``: only
+        gaits whose robustness results (``modgait robustness``, or a robust run's own worlds) found at least this
+        success rate, as ``--min-success-rate``; the returned row then has ``success_rate`` and ``samples``."""
+        req = PickRequest(prefer=prefer, weights=weights, min_speed=min_speed, min_stability=min_stability,
+                          max_load=max_load, success_only=success_only, max_utilisation=max_utilisation,
+                          min_success_rate=min_success_rate)
+        validate_request(req, self.config.objectives)
+        return pick(with_success_rates(self.path, self.pareto, req), req, self.config.objectives)
 
     def params(self, eval_id: int) -> dict[str, float]:
         """The gait parameters of evaluation `eval_id` (for ``evaluate(params=...)``)."""

@@ -198,6 +198,22 @@ def pick(pareto: pd.DataFrame, req: PickRequest, objectives: Sequence[str] = OBJ
     return pareto.iloc[pick_index(pareto, req, objectives)]
 
 
+def with_success_rates(run_dir: Path, pareto: pd.DataFrame, req: PickRequest) -> pd.DataFrame:
+    """`pareto` with each gait's success rate and sample count over its sampled worlds (the robustness study, or a
+    robust run's own worlds; NaN for a gait without), as --min-success-rate reads them; UserError when the request
+    asks for a success rate and the run has no robustness results."""
+    with RunStore(run_dir) as st:
+        robust = robust_data(st, pareto)
+    if req.min_success_rate is not None and not robust:
+        raise UserError(f"--min-success-rate: {run_dir} has no robustness results yet; run "
+                        f"`modgait robustness {run_dir}` first")
+    if not robust:
+        return pareto
+    return pareto.assign(
+        success_rate=[robust[e]["success_rate"] if e in robust else np.nan for e in pareto["eval_id"]],
+        samples=[robust[e]["samples"] if e in robust else np.nan for e in pareto["eval_id"]])
+
+
 def pick_from_run(run: object, req: PickRequest, eval_id: int | None = None,
                   params_out: object = None) -> dict[str, object]:
     """Pick from a run's Pareto set, ranked on the run's own objectives (or show `eval_id`); the JSON-friendly
@@ -207,16 +223,7 @@ def pick_from_run(run: object, req: PickRequest, eval_id: int | None = None,
     data = load_run(Path(str(run)))
     objectives = data.objectives
     validate_request(req, objectives)
-    pareto = data.pareto
-    with RunStore(data.run_dir) as st:
-        robust = robust_data(st, pareto)  # the robustness study, or a robust run's own worlds
-    if req.min_success_rate is not None and not robust:
-        raise UserError(f"--min-success-rate: {data.run_dir} has no robustness results yet; run "
-                        f"`modgait robustness {data.run_dir}` first")
-    if robust:
-        pareto = pareto.assign(
-            success_rate=[robust[e]["success_rate"] if e in robust else np.nan for e in pareto["eval_id"]],
-            samples=[robust[e]["samples"] if e in robust else np.nan for e in pareto["eval_id"]])
+    pareto = with_success_rates(data.run_dir, data.pareto, req)
     if eval_id is not None:
         with RunStore(data.run_dir) as st:
             st.solution(eval_id)  # a UserError for an eval_id the run does not hold
