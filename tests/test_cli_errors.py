@@ -90,3 +90,30 @@ def test_allow_falls_flag_turns_the_fall_constraint_off():
 
     assert problem_from_options(ProblemOptions()).objectives.fall_constraint
     assert not problem_from_options(ProblemOptions(allow_falls=True)).objectives.fall_constraint
+
+
+def test_package_path_must_be_an_existing_folder(tmp_path):
+    """A package folder that does not exist is refused even where the robot needs none (before, it was silently
+    ignored): one line naming the option and the folder, exit 2, nothing written."""
+    import modgait
+    from modgait.core.errors import UserError
+
+    missing = tmp_path / "no-such-share"
+    out = tmp_path / "run"
+    assert_user_error(run("optimize", "--package-path", str(missing), "--out", str(out)),
+                      f"--package-path: folder '{missing}' does not exist")
+    assert not out.exists()
+    afile = tmp_path / "a.txt"
+    afile.write_text("")
+    model = tmp_path / "m.xml"
+    assert_user_error(run("export-model", "--package-path", str(tmp_path), "--package-path", str(afile), "-o",
+                          str(model)), f"--package-path: folder '{afile}' is not a folder")
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('package_path = ["share"]\n')  # relative to the file: tmp_path/share, absent
+    assert_user_error(run("export-model", "--config", str(cfg), "-o", str(model)),
+                      f"c.toml: package_path: folder '{tmp_path / 'share'}' does not exist")
+    assert not model.exists()
+    res = run("export-model", "--config", str(cfg), "--package-path", str(tmp_path), "-o", str(model))
+    assert res.code == 0 and model.is_file(), res.err  # --package-path replaces the file's folders
+    with pytest.raises(UserError, match=f"^package_path: folder '{missing}' does not exist"):
+        modgait.problem_config("hexapod", package_path=[missing])

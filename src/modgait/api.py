@@ -31,7 +31,7 @@ from modgait.analysis.runs import load_run as _load_run_data
 from modgait.core.errors import UserError
 from modgait.objectives.metrics import Metrics
 from modgait.objectives.table import OBJECTIVES
-from modgait.problem.config import ProblemConfig, parse_problem
+from modgait.problem.config import ProblemConfig, check_package_path, parse_problem
 from modgait.problem.evaluator import evaluate_one
 from modgait.problem.optimize_config import OptimizeConfig, fit_partitions, parse_optimize
 from modgait.robot.assembly import build_robot
@@ -52,6 +52,7 @@ def problem_config(robot: str = "hexapod", gait: str = "tripod", terrain: str | 
     package folders (``--package-path``)."""
     data: dict[str, Any] = {"robot": robot, "engine": engine, "gait": {"pattern": gait}}
     if package_path:
+        check_package_path(package_path, "package_path")
         data["package_path"] = tuple(str(p) for p in package_path)
     if phases is not None:
         data["gait"]["phases"] = list(phases)

@@ -13,7 +13,7 @@ from typing import Annotated, Any
 import typer
 
 from modgait.core.errors import UserError
-from modgait.problem.config import ConfigFile, ProblemConfig, build_problem, read_config
+from modgait.problem.config import ConfigFile, ProblemConfig, build_problem, check_package_path, read_config
 from modgait.problem.optimize_config import default_gait
 
 ConfigOpt = Annotated[Path | None, typer.Option("--config", help="problem TOML file (see README)")]
@@ -86,6 +86,8 @@ class ProblemOptions:
                 ph = tuple(float(p) for p in self.phases.split(","))
             except ValueError:
                 raise UserError(f"--phases: '{self.phases}' must be comma-separated numbers in [0, 1)") from None
+        if self.package_path is not None:
+            check_package_path(self.package_path, "--package-path")
         return {
             "robot": self.robot, "engine": self.engine,
             "package_path": None if self.package_path is None else tuple(str(p) for p in self.package_path),

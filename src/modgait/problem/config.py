@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -92,6 +93,21 @@ def stored_problem(data: Any) -> Any:
     return data
 
 
+def check_package_path(folders: Sequence[str | Path], option: str) -> None:
+    """UserError naming `option` and the folder when a package folder the user gave is not an existing folder.
+
+    Checked where package paths are taken from the user (the CLI's --package-path, a config file's package_path,
+    ``modgait.problem_config``), not in ProblemConfig itself: a run store or trajectory file read back keeps the
+    folders it was made with even when they have moved since. Without the check a missing folder would pass
+    silently whenever the URDF names no package:// mesh."""
+    for folder in folders:
+        path = Path(folder).expanduser()
+        if not path.is_dir():
+            what = "is not a folder" if path.exists() else "does not exist"
+            raise UserError(f"{option}: folder '{folder}' {what} (a folder holding ROS packages: "
+                            "DIR/NAME for package://NAME/...)")
+
+
 def parse_problem(data: dict[str, Any], source: str) -> ProblemConfig:
     """Validate a problem config dict (e.g. a TOML file's [problem] table or top level)."""
     try:
@@ -168,6 +184,9 @@ def build_problem(config: ConfigFile | None, overrides: dict[str, Any]) -> Probl
         if isinstance(data.get("package_path"), list):
             data["package_path"] = [str((config.base_dir / p).resolve()) if isinstance(p, str) else p
                                     for p in data["package_path"]]
+            if overrides.get("package_path") is None:  # --package-path replaces the file's folders
+                check_package_path([p for p in data["package_path"] if isinstance(p, str)],
+                                   f"{source}: package_path")
     return parse_problem(_merge(data, _prune(overrides)), source)
 
 
