@@ -191,3 +191,25 @@ def test_bad_output_name(monkeypatch, capsys, tmp_path: Path) -> None:
     code, _, err = _cli(monkeypatch, capsys, "export-mcap", *ARGS, "--seconds", "0", "-o", str(tmp_path / "g.mcap"))
     assert code == 2 and "--seconds" in err
     assert not any(tmp_path.iterdir())
+
+
+def test_sensor_instant_with_substeps() -> None:
+    """With 2 physics steps per control step the readout takes the sensors of each control step's first physics
+    step, from the state before it, which is the Trace's state: the poses are recomputed at that instant (before,
+    at the start of the last physics step: half a control step late)."""
+    from modgait.sim.kinematics import sensor_time_poses
+    from modgait.sim.render import step_simulation
+    from modgait.solution.mcap_export import mujoco_backend
+
+    ev = Evaluator(problem("quadruped", "trot", sim={"max_walk_s": 0.6, "substeps": 2}))
+    x = parse_params(4, ev.default_x(), "H=0.2,V=0.1", None)
+    plan = ev.plan(x)
+    backend = mujoco_backend(ev)
+    tr, states = step_simulation(backend, plan.q_target, plan.schedule.walk_start)
+    assert states.shape[0] == 2 * tr.n_steps
+    poses = sensor_time_poses(backend, states, tr.n_steps)
+    assert np.array_equal(poses.q, tr.q) and np.array_equal(poses.qd, tr.qd)
+    assert np.array_equal(poses.pos[:, 0], tr.base_pos)
+    assert np.abs(poses.quat[:, 0] - tr.base_quat).max() < 1e-12  # mj_kinematics normalises the quaternion
+    assert poses.t_s == pytest.approx(np.arange(tr.n_steps) * ev.cfg.sim.dt, rel=1e-12, abs=1e-15)
+    assert np.abs(np.diff(tr.q, axis=0)).max() > 1e-3  # the joints move: a state half a step off would differ

@@ -1,11 +1,14 @@
 """Body poses of a MuJoCo simulation at the instants its sensors were read (for exports that draw the robot).
 
-A Trace's sensor readings at sample k (feet, contacts, wrenches, centre of mass) are computed by MuJoCo at the
-start of the control step's last physics step, from the state *before* that step; the Trace's state (base
-pose, q) is the state *after* it. An export that draws the robot beside those readings needs the bodies at the
-sensors' instant: they are recomputed here with MuJoCo's own forward kinematics (``mj_kinematics``) from the
-full-physics states that ``sim.render.step_simulation`` records, so the rollout's readout (and every simulated
-number) stays as it is and pays nothing for them.
+A Trace's sample k is the instant control step k begins (docs/objectives.md, "Trace samples"), with any number
+of physics steps per control step (``sim.substeps``): the MuJoCo backend's readout takes the sensors (feet,
+contacts, wrenches, centre of mass) of the control step's *first* physics step, which MuJoCo computes at that
+step's start from the state before it, and the Trace's state (base pose, q, qd) is that same state, the state
+after the previous control step's last physics step (the initial state for k = 0). With substeps > 1 the later
+physics steps of a control step are simulated but not read out. An export that draws the robot beside those
+readings needs the bodies at that instant: they are recomputed here with MuJoCo's own forward kinematics
+(``mj_kinematics``) from the full-physics states that ``sim.render.step_simulation`` records, so the rollout's
+readout (and every simulated number) stays as it is and pays nothing for them.
 """
 
 from __future__ import annotations
@@ -38,13 +41,14 @@ def sensor_time_poses(backend: MujocoBackend, states: F64, n_ctrl: int) -> BodyP
 
     `states` holds ``mjSTATE_FULLPHYSICS`` rows, one per physics step (``n_ctrl * substeps`` rows, as
     ``sim.render.step_simulation`` returns them); the instant of sample k is the start of physics step
-    ``(k + 1) * substeps - 1``, whose state is the previous row (the initial state for the very first step).
+    ``k * substeps`` (the control step's first), whose state is the previous row (the initial state for k = 0):
+    the Trace's own state, so ``q`` and ``qd`` equal the Trace's and ``t_s`` is ``k * dt``.
     """
     m = backend.model
     k = backend.settings.substeps
     if states.shape[0] < n_ctrl * k:
         raise ValueError(f"need {n_ctrl * k} physics states, got {states.shape[0]}")
-    before = np.arange(n_ctrl) * k + (k - 1) - 1  # row of the state each sample's sensors read; -1 = initial
+    before = np.arange(n_ctrl) * k - 1  # row of the state each sample's sensors read; -1 = initial
     rows = np.where(before[:, None] >= 0, states[np.maximum(before, 0)], backend.initial_state[None, :])
     qpos = rows[:, backend._off_qpos:backend._off_qpos + m.nq]
     qvel = rows[:, backend._off_qvel:backend._off_qvel + m.nv]
