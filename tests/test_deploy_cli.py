@@ -10,6 +10,7 @@ import pytest
 
 from modgait.core.trajectory_file import save_trajectory
 from modgait.deploy.ports import FdPort
+from modgait.deploy.protocol import StatusFlag
 from modgait.gait.params import parse_params
 from modgait.problem.config import ProblemConfig
 from modgait.problem.evaluator import Evaluator
@@ -59,7 +60,8 @@ def test_streams_to_a_fake_controller_over_a_pty(exported):
     path, traj = exported
     master, slave = os.openpty()
     tty.setraw(slave)
-    ctrl = FakeLegController(FdPort(master), drop_every=29)
+    clamped = StatusFlag.VELOCITY_CLAMPED | StatusFlag.START_CLAMPED  # as a firmware that clamped would say
+    ctrl = FakeLegController(FdPort(master), drop_every=29, status_flags={3: int(clamped)})
     th = ctrl.start_thread(timeout_s=60.0)
     res = subprocess.run([*CLI, str(path), "--port", os.ttyname(slave), "--json"], capture_output=True,
                          text=True, timeout=90)
@@ -68,5 +70,10 @@ def test_streams_to_a_fake_controller_over_a_pty(exported):
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
     assert out["ok"] and out["samples_sent"] == traj.n_samples and out["retransmissions"] > 0
+    # the STATUS flags each leg reported after the stream: leg 3's clamps, nothing from the others
+    assert out["controller_flags"] == {"1": [], "2": [], "3": ["VELOCITY_CLAMPED", "START_CLAMPED"], "4": []}
+    assert out["warnings"] == ["leg 3: the controller reported VELOCITY_CLAMPED, START_CLAMPED (it clamped or "
+                               "refused what it was sent: docs/protocol.md, STATUS flags)"]
+    assert "warning: leg 3: the controller reported VELOCITY_CLAMPED, START_CLAMPED" in res.stderr
     report = ctrl.report()
     assert all(len(report["applied"][str(leg)]) == traj.n_samples for leg in traj.legs)

@@ -304,6 +304,38 @@ def test_legs_map_parsing_and_port_errors():
         _deploy(traj, "loop://", legs_map=parse_legs_map("2=/dev/no-such-tty-modgait"))
 
 
+def test_summary_reports_the_controllers_flags(pty_pair):
+    """After the stream every leg is asked for its STATUS: the flags it set (its clamps and refusals) are in the
+    summary, its line and a warning; a leg that does not answer is a warning, not a failure."""
+    from modgait.deploy.protocol import StatusFlag, flag_names
+
+    assert flag_names(0) == [] and flag_names(0x85) == ["LIMIT_REFUSED", "START_CLAMPED", "0x80"]
+    traj = synthetic_trajectory(n_legs=4, n_samples=8)
+    port = pty_pair.controller_port()
+    ctl = FakeLegController(port, status_flags={2: int(StatusFlag.START_CLAMPED), 4: int(StatusFlag.UNDERRUN)})
+    ctl.start_thread(timeout_s=10)
+    try:
+        summary = _deploy(traj, pty_pair.host, realtime=False, ack_timeout_s=0.5)
+        assert summary.ok, summary.error
+        assert summary.controller_flags == {1: [], 2: ["START_CLAMPED"], 3: [], 4: ["UNDERRUN"]}
+        assert [w for w in summary.warnings if "controller reported" in w] == [
+            "leg 2: the controller reported START_CLAMPED (it clamped or refused what it was sent: docs/protocol.md, "
+            "STATUS flags)", "leg 4: the controller reported UNDERRUN (it clamped or refused what it was sent: "
+            "docs/protocol.md, STATUS flags)"]
+        assert ", controller flags: leg 2 START_CLAMPED; leg 4 UNDERRUN" in summary.describe()
+        assert emergency_stop(pty_pair.host, legs=traj.legs) == [1, 2, 3, 4]
+        ctl.join()
+    finally:
+        ctl.shutdown()
+        port.close()
+    silent = LegStreamer({1: pty_pair.host}, ack_timeout_s=0.01, max_retries=1)  # nobody answers any more
+    silent.report_flags([1])
+    assert silent.summary.controller_flags == {}
+    assert silent.summary.warnings == ["leg 1: no STATUS reply after the stream, so whether its controller clamped "
+                                       "or refused anything is unknown"]
+    assert "controller flags" not in silent.summary.describe()
+
+
 def test_status_and_ping(pty_pair):
     traj = synthetic_trajectory(n_legs=4, n_samples=8)
     port = pty_pair.controller_port()

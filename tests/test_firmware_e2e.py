@@ -117,6 +117,13 @@ def test_deploy_to_six_leg_sims_exact_positions_at_the_command_rate_despite_link
         rounds = {leg: received_rounds(rig, leg) for leg in traj.legs}
     reports = rig.reports
     assert summary["ok"] and summary["samples_sent"] == traj.n_samples
+    # every leg answered STATUS after the stream with the firmware's own flag bits (its report at exit holds them,
+    # and any set later); nothing was clamped or refused (a loaded machine may add UNDERRUN or MOTOR_SILENT)
+    flags = summary["controller_flags"]
+    assert set(flags) == {str(leg) for leg in traj.legs}
+    for leg in traj.legs:
+        assert set(flags[str(leg)]) <= set(pr.flag_names(reports[leg]["flags"])), (leg, flags)
+        assert not {"START_CLAMPED", "VELOCITY_CLAMPED", "LIMIT_REFUSED"} & set(flags[str(leg)]), (leg, flags)
     # the injected faults happened and were recovered by retransmission
     assert summary["retransmissions"] > 0 and summary["duplicate_acks"] > 0 and summary["crc_errors"] > 0
     period_us = int(round(1e6 / traj.rate_hz))
@@ -247,6 +254,10 @@ def test_firmware_refuses_or_clamps_what_bypasses_the_pc_and_reports_it(firmware
             status = st.request_status(1, timeout_s=1.0)
             assert status is not None and status.applied == 4
             assert status.flags & pr.StatusFlag.LIMIT_REFUSED and status.flags & pr.StatusFlag.VELOCITY_CLAMPED
+            st.report_flags([1])  # what deploy does after a stream: the firmware's clamps into the summary
+            assert {"LIMIT_REFUSED", "VELOCITY_CLAMPED", "START_CLAMPED"} <= set(st.summary.controller_flags[1])
+            assert any(w.startswith("leg 1: the controller reported LIMIT_REFUSED, VELOCITY_CLAMPED, START_CLAMPED")
+                       for w in st.summary.warnings), st.summary.warnings
             assert st.emergency_stop() == [1]
         finally:
             port.close()

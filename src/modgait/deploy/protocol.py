@@ -99,6 +99,12 @@ class StatusFlag(IntFlag):
     UNDERRUN = 0x20  # the trajectory buffer ran dry while running (playback waited)
 
 
+def flag_names(flags: int) -> list[str]:
+    """The names of the StatusFlag bits set in `flags`, lowest bit first; an unknown bit as its hex value."""
+    known = {int(f): str(f.name) for f in StatusFlag}
+    return [known.get(1 << i, f"0x{1 << i:02x}") for i in range(8) if flags & (1 << i)]
+
+
 class ControllerState(IntEnum):
     """Leg controller state reported in STATUS."""
 

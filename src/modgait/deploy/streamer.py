@@ -34,6 +34,7 @@ from modgait.deploy.protocol import (
     encode_frame,
     encode_start_payload,
     encode_targets_payload,
+    flag_names,
 )
 from modgait.deploy.summary import DeploySummary
 
@@ -333,6 +334,27 @@ class LegStreamer:
                     self.status[f.leg_id] = decode_status_payload(f.payload)
         return self.status.get(leg)
 
+    def report_flags(self, legs: Sequence[int]) -> None:
+        """Ask each leg for its STATUS after the stream and record the flags it set this session (what the
+        controller clamped or refused: docs/protocol.md, STATUS flags) in the summary, with a warning per leg that
+        set any; STATUS is not sequenced, so a lost request or reply is asked again (max_retries times)."""
+        for leg in legs:
+            status = None
+            for _ in range(self.max_retries + 1):
+                status = self.request_status(leg, timeout_s=self.ack_timeout_s)
+                if status is not None:
+                    break
+            if status is None:
+                self.summary.warnings.append(f"leg {leg}: no STATUS reply after the stream, so whether its "
+                                             "controller clamped or refused anything is unknown")
+                continue
+            names = flag_names(status.flags)
+            self.summary.controller_flags[leg] = names
+            if names:
+                self.summary.warnings.append(f"leg {leg}: the controller reported {', '.join(names)} (it clamped or "
+                                             "refused what it was sent: docs/protocol.md, STATUS flags)")
+        self._update_crc_count()
+
     def ping(self, leg: int, timeout_s: float = 0.1) -> bool:
         """HEARTBEAT round trip to one leg (not sequenced); True if the controller echoed it in time."""
         token = secrets.randbelow(U32_MAX)
@@ -375,3 +397,4 @@ class LegStreamer:
             if on_sample is not None:
                 on_sample(k + 1, n)
         self.stop(list(plans))
+        self.report_flags(list(plans))

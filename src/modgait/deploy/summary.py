@@ -34,6 +34,7 @@ class DeploySummary:
     duration_s: float = 0.0
     estopped: bool = False
     estop_confirmed: list[int] = field(default_factory=list)
+    controller_flags: dict[int, list[str]] = field(default_factory=dict)  # per leg: STATUS flags after the stream
     error: str | None = None
     warnings: list[str] = field(default_factory=list)
 
@@ -66,5 +67,11 @@ class DeploySummary:
             f"deploy {status}: legs {self.legs}, {self.samples_sent}/{self.samples} samples, "
             f"{self.frames_sent} frames, {self.retransmissions} retransmissions, {self.acks} acks "
             f"({self.duplicate_acks} duplicate), {self.nacks} nacks, {self.crc_errors} crc errors, "
-            f"{self._checked()}, {self.duration_s:.3f} s" + self._estop()
+            f"{self._checked()}, {self.duration_s:.3f} s" + self._flags() + self._estop()
         )
+
+    def _flags(self) -> str:
+        flagged = {leg: names for leg, names in self.controller_flags.items() if names}
+        if not flagged:
+            return ""
+        return ", controller flags: " + "; ".join(f"leg {leg} {' '.join(n)}" for leg, n in sorted(flagged.items()))

@@ -121,6 +121,8 @@ class FakeLegController:
         the retransmission is then a duplicate).
       * ``drop_byte_every``: delete every N-th received byte (exercises length/resync recovery).
     ``motors`` optionally maps leg -> CyberGearBus: START starts motors, TARGETS commands them, ESTOP stops.
+    ``status_flags`` optionally maps leg -> the STATUS flags it reports (what the firmware would set after clamping
+    or refusing something; the fake itself clamps nothing, so by default it reports 0).
     """
 
     def __init__(
@@ -137,6 +139,7 @@ class FakeLegController:
         idle_flush_s: float = 0.01,
         motors: Mapping[int, CyberGearBus] | None = None,
         clock: Callable[[], float] = time.monotonic,
+        status_flags: Mapping[int, int] | None = None,
     ) -> None:
         for name, v in (
             ("drop_every", drop_every),
@@ -158,6 +161,7 @@ class FakeLegController:
         self.idle_flush_s = idle_flush_s
         self.motors = dict(motors or {})
         self.clock = clock
+        self.status_flags = dict(status_flags or {})  # leg -> STATUS flags to report (a firmware that clamped)
         self.decoder = FrameDecoder()
         self.faults = FaultCounters()
         self.sessions: dict[int, _LegSession] = {}
@@ -240,7 +244,8 @@ class FakeLegController:
         s = self._session(leg)
         state = ControllerState.ESTOPPED if self.estopped else s.state
         return ControllerStatus(
-            state, s.last_applied_seq, len(self.applied.get(leg, [])), self.decoder.stats.crc_errors
+            state, s.last_applied_seq, len(self.applied.get(leg, [])), self.decoder.stats.crc_errors,
+            self.status_flags.get(leg, 0),
         )
 
     def handle_frame(self, f: Frame) -> None:
