@@ -55,6 +55,35 @@ def test_utilisation_is_the_largest_ratio():
         assert u[0, 0] == pytest.approx(want, abs=1e-12)
 
 
+def test_loads_utilisation_and_filter_equal_the_einsum_and_window_forms_to_the_bit():
+    # the fast forms (dot3, in-place ufuncs, shifted-slice minima) against the straightforward ones they replaced
+    rng = np.random.default_rng(7)
+    force, moment = rng.normal(0, 50, (400, 5, 3)), rng.normal(0, 5, (400, 5, 3))
+    force[:20] = 0.0
+    force[20:40] = -0.0  # einsum sums -0.0 products to +0.0, dot3 to -0.0: no load may show it
+    force[40:60, :, 1:] = 0.0
+    force[60:70, 3] = np.nan
+    axial = np.array([[1.0, 0, 0], [0, -1.0, 0], [0, 0, 1.0], [0.6, 0.8, 0], [0, -0.6, -0.8]])
+    fa, ma = np.einsum("tjk,jk->tj", force, axial), np.einsum("tjk,jk->tj", moment, axial)
+    f2, m2 = np.einsum("tjk,tjk->tj", force, force), np.einsum("tjk,tjk->tj", moment, moment)
+    want = [np.maximum(-fa, 0.0), np.sqrt(np.maximum(f2 - fa * fa, 0.0)), np.sqrt(np.maximum(m2 - ma * ma, 0.0)),
+            np.abs(ma)]
+    loads = resolve_wrench(force, moment, axial)
+    got = [loads.pull_out_n, loads.shear_n, loads.bending_nm, loads.torsion_nm]
+    assert all(g.tobytes() == w.tobytes() for g, w in zip(got, want, strict=True))
+    specs = [LOCK.model_copy(update={"shear_n": 150.0 + 10 * j}) for j in range(5)]
+    cap = np.array([[s.pull_out_n, s.shear_n, s.bending_nm, s.torsion_nm] for s in specs]).T
+    u_want = np.maximum.reduce([w / c for w, c in zip(want, cap, strict=True)])
+    u = utilisation(loads, specs)
+    assert u.tobytes() == u_want.tobytes()
+    windows = [5, 1, 5, 3, 400]
+    f_want = np.zeros_like(u)
+    for j, w in enumerate(windows):
+        f_want[w - 1:, j] = np.lib.stride_tricks.sliding_window_view(u[:, j], w).min(axis=-1)
+    assert dwell_filter(u, windows).tobytes() == f_want.tobytes()
+    assert np.isnan(f_want[60:72, 3]).all() and not np.isnan(f_want[72:, 3]).any()  # NaN held for its window (3)
+
+
 # ---------------------------------------------------------------------------------------------- the filter
 def test_dwell_samples():
     assert dwell_samples(0.020, 1 / 240) == 5  # 4.8 steps -> 5 (20.8 ms)

@@ -1,3 +1,3 @@
-"""The bottom layer: user errors, TOML reading and validation messages, atomic writes, JSON, the trajectory file."""
+"""The bottom layer: user errors, TOML reading and validation, atomic writes, JSON, the trajectory file, dot3."""
 
-__all__ = ["atomic", "errors", "jsonsafe", "trajectory_file", "validation"]
+__all__ = ["atomic", "errors", "jsonsafe", "numeric", "trajectory_file", "validation"]

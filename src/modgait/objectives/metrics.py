@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, Field
 
+from modgait.core.numeric import dot3
 from modgait.core.validation import STRICT
 from modgait.objectives.support import project_along_gravity, signed_distance
 from modgait.objectives.table import OBJECTIVES, failed_value, sign
@@ -144,15 +145,6 @@ def stability_series(tr: Trace) -> np.ndarray:
 def load_series(tr: Trace, weight_n: float) -> np.ndarray:
     """Sum over joints of |F_j(t)| / W over the window."""
     return np.asarray(np.linalg.norm(tr.joint_force[tr.window()], axis=-1).sum(-1) / weight_n)
-
-
-def dot3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Dot products over the last axis (length 3) of a and b (broadcast): (a0 b0 + a2 b2) + a1 b1.
-
-    The order is the one numpy's einsum sums three products in on this machine (its SIMD reduction), which these
-    objectives were computed with; written out it is several times faster and gives the same values to the bit.
-    """
-    return np.asarray((a[..., 0] * b[..., 0] + a[..., 2] * b[..., 2]) + a[..., 1] * b[..., 1])
 
 
 def bending_moment(tr: Trace) -> np.ndarray:

@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, Field
 
+from modgait.core.numeric import dot3
 from modgait.core.validation import STRICT
 
 __all__ = ["CONNECTOR_FIELDS", "ConnectorLoads", "ConnectorOverride", "ConnectorSpec", "DwellFilter",
@@ -100,12 +101,16 @@ def resolve_wrench(force: F64, moment: F64, axial: F64) -> ConnectorLoads:
     """
     a = np.asarray(axial, dtype=float)
     f, m = np.asarray(force, dtype=float), np.asarray(moment, dtype=float)
-    fa = np.einsum("...jk,jk->...j", f, a)
-    ma = np.einsum("...jk,jk->...j", m, a)
-    f2 = np.einsum("...jk,...jk->...j", f, f)
-    m2 = np.einsum("...jk,...jk->...j", m, m)
-    return ConnectorLoads(pull_out_n=np.maximum(-fa, 0.0), shear_n=np.sqrt(np.maximum(f2 - fa * fa, 0.0)),
-                          bending_nm=np.sqrt(np.maximum(m2 - ma * ma, 0.0)), torsion_nm=np.abs(ma))
+    # dot3: einsum's values to the bit, several times faster. Where it gives -0.0 for einsum's +0.0, fa and ma
+    # enter only as max(-fa, 0) (+0.0 either way: np.maximum gives its second operand between equal zeros),
+    # fa * fa, ma * ma and |ma|, so every load is the same to the bit. The rest in place: the same operations
+    # in the same order without a temporary array each.
+    fa, ma, f2, m2 = dot3(f, a), dot3(m, a), dot3(f, f), dot3(m, m)
+    sq = fa * fa
+    shear = np.sqrt(np.maximum(np.subtract(f2, sq, out=f2), 0.0, out=f2), out=f2)
+    bending = np.sqrt(np.maximum(np.subtract(m2, np.multiply(ma, ma, out=sq), out=m2), 0.0, out=m2), out=m2)
+    return ConnectorLoads(pull_out_n=np.maximum(np.negative(fa, out=fa), 0.0, out=fa), shear_n=shear,
+                          bending_nm=bending, torsion_nm=np.abs(ma, out=ma))
 
 
 def capacities(specs: Sequence[ConnectorSpec]) -> F64:
@@ -121,8 +126,11 @@ def utilisation(loads: ConnectorLoads, specs: Sequence[ConnectorSpec]) -> F64:
     is what the measurements support without a combined-load test (docs/connectors.md).
     """
     cap = capacities(specs)
-    return np.asarray(np.maximum.reduce([loads.pull_out_n / cap[0], loads.shear_n / cap[1],
-                                         loads.bending_nm / cap[2], loads.torsion_nm / cap[3]]))
+    u = loads.pull_out_n / cap[0]
+    ratio = np.empty_like(u)
+    for load, c in ((loads.shear_n, cap[1]), (loads.bending_nm, cap[2]), (loads.torsion_nm, cap[3])):
+        np.maximum(u, np.divide(load, c, out=ratio), out=u)  # np.maximum.reduce's order, without stacking
+    return u
 
 
 def dwell_samples(dwell_s: float, dt: float) -> int:
@@ -138,11 +146,18 @@ def dwell_filter(u: F64, windows: Sequence[int]) -> F64:
     """
     u = np.asarray(u, dtype=float)
     out = np.zeros_like(u)
+    n = u.shape[0]
     for w in sorted(set(windows)):
         cols = [j for j, wj in enumerate(windows) if wj == w]
-        if u.shape[0] >= w:
-            view = np.lib.stride_tricks.sliding_window_view(u[:, cols], w, axis=0)
-            out[w - 1:, cols] = view.min(axis=-1)
+        if n >= w:
+            # w - 1 elementwise minima of shifted slices (a reduction over a sliding_window_view is several times
+            # slower); np.minimum propagates NaN like the online filter (scipy's minimum_filter1d does not).
+            sel = slice(None) if len(cols) == u.shape[1] else cols
+            x = u[:, sel]
+            m = x[w - 1:].copy()
+            for k in range(1, w):
+                np.minimum(m, x[w - 1 - k:n - k], out=m)
+            out[w - 1:, sel] = m
     return out
 
 
