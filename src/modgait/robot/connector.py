@@ -31,6 +31,9 @@ __all__ = ["CONNECTOR_FIELDS", "ConnectorLoads", "ConnectorOverride", "Connector
            "resolve_wrench", "utilisation"]
 
 F64 = NDArray[np.float64]
+# Samples resolved at a time by connector_utilisation: the temporaries stay in cache instead of each being fresh
+# memory (in a batch 0.87 -> 0.71 us per simulated step; docs/engines.md).
+_BLOCK_ROWS = 1024
 
 # Input limits (docs/robot.md, docs/connectors.md): far beyond any lock of a legged modular robot, so that a
 # typo (1e308) is refused rather than silently disabling the check.
@@ -200,5 +203,8 @@ def first_exceedance(filtered: F64, start: int = 0) -> int | None:
 
 def connector_utilisation(force: F64, moment: F64, axial: F64, specs: Sequence[ConnectorSpec], dt: float) -> F64:
     """Filtered utilisation (T, n) of the connectors from the joint wrenches (T, n, 3) sampled every dt."""
-    u = utilisation(resolve_wrench(force, moment, axial), specs)
+    f, m = np.asarray(force, dtype=float), np.asarray(moment, dtype=float)
+    u = np.empty(f.shape[:-1])
+    for i in range(0, f.shape[0], _BLOCK_ROWS):  # each sample's value does not depend on the blocks
+        u[i:i + _BLOCK_ROWS] = utilisation(resolve_wrench(f[i:i + _BLOCK_ROWS], m[i:i + _BLOCK_ROWS], axial), specs)
     return dwell_filter(u, [dwell_samples(s.dwell_s, dt) for s in specs])
