@@ -129,7 +129,7 @@ def utilisation(loads: ConnectorLoads, specs: Sequence[ConnectorSpec]) -> F64:
     is what the measurements support without a combined-load test (docs/connectors.md).
     """
     cap = capacities(specs)
-    u = loads.pull_out_n / cap[0]
+    u: F64 = loads.pull_out_n / cap[0]
     ratio = np.empty_like(u)
     for load, c in ((loads.shear_n, cap[1]), (loads.bending_nm, cap[2]), (loads.torsion_nm, cap[3])):
         np.maximum(u, np.divide(load, c, out=ratio), out=u)  # np.maximum.reduce's order, without stacking
