@@ -303,9 +303,9 @@ def test_generated_gaits_keep_their_legs_on_the_ground(n_legs: int, name: str):
         assert _stance_count(pat, x).min() >= pat.min_stance
 
 
-def test_legs_that_differ_evaluate_and_export_mcap_but_not_a_trajectory_file(tmp_path: Path):
-    """A robot whose legs have 3 and 4 joints: evaluated and exported to MCAP; the trajectory file format has one
-    joints_per_leg, so export-trajectory refuses it in one line and writes nothing."""
+def test_legs_that_differ_evaluate_and_export_mcap_and_a_trajectory_file(tmp_path: Path):
+    """A robot whose legs have 3 and 4 joints: evaluated and exported to MCAP and to a trajectory file, which is
+    modgait-trajectory/2 with each leg's joint count (the whole path to deploy: tests/test_mixed_legs.py)."""
     text = "\n".join(['name = "mixed"', 'body = "body_quad"', "[stance]", "foot_reach_m = 0.25", "height_m = 0.2"]
                      + [line for name, xyz, yaw, extra in (
                          ("a", "[0.15, 0.12, 0.0]", 45.0, ""),
@@ -323,6 +323,8 @@ def test_legs_that_differ_evaluate_and_export_mcap_but_not_a_trajectory_file(tmp
     res = cli("export-mcap", *walk, "-o", tmp_path / "m.mcap")
     assert res.code == 0, res.err
     assert (tmp_path / "m.mcap").stat().st_size > 10_000
-    assert_user_error(cli("export-trajectory", *walk, "-o", tmp_path / "t.json"), "3 or 4 joints",
-                      "same number on every leg")
-    assert not (tmp_path / "t.json").exists()
+    res = cli("export-trajectory", *walk, "--rate", "50", "-o", tmp_path / "t.json")
+    assert res.code == 0, res.traceback or res.err
+    raw = json.loads((tmp_path / "t.json").read_text())
+    assert raw["format"] == "modgait-trajectory/2" and raw["leg_joint_counts"] == [3, 4, 3]
+    assert raw["joint_leg"] == [1, 1, 1, 2, 2, 2, 2, 3, 3, 3] and "joints_per_leg" not in raw

@@ -330,14 +330,43 @@ TRAJ_KEYS = ["format", "robot", "gait", "n_legs", "joints_per_leg", "joint_names
              "extra.problem", "extra.walk_start_s", "extra.eval_walk_s", "extra.robot"]
 
 
+@pytest.fixture(scope="module")
+def exported_mixed(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """The mixed quadruped (legs of 3, 3, 2 and 2 joints: modgait-trajectory/2) exported as JSON and as CSV + sidecar:
+    the parsed JSON, the parsed sidecar and the CSV text."""
+    d = tmp_path_factory.mktemp("traj2")
+    args = ("export-trajectory", "--robot", ROOT / "examples" / "mixed_quadruped.toml", "--gait", "trot", "--set",
+            "L=0.1,V=0.1,H=0.1", "--max-walk-s", WALK_S, "--rate", "50", "-o")
+    for name in ("t.json", "t.csv"):
+        res = cli(*args, d / name, cwd=d)
+        assert res.code == 0, res.err
+    out = {"json": json.loads((d / "t.json").read_text()), "meta": json.loads((d / "t.meta.json").read_text()),
+           "csv": (d / "t.csv").read_text()}
+    assert out["json"]["leg_joint_counts"] == out["meta"]["leg_joint_counts"] == [3, 3, 2, 2]
+    return out
+
+
+TRAJ_KEYS_V2 = ["leg_joint_counts" if k == "joints_per_leg" else k for k in TRAJ_KEYS]
+# what a damaged leg_joint_counts looks like: wrong lengths, counts 0 / negative / too many, non-integers
+leg_counts = st.one_of(st.lists(st.integers(-1, 40), max_size=6), st.lists(anything, min_size=1, max_size=5),
+                       st.sampled_from([[3, 3, 2, 2], [2, 2, 3, 3], [3, 3, 3, 3], [3, 3, 2], [3, 3, 2, 2, 0],
+                                        [3.0, 3, 2, 2], [3, 3, 2, True], None, 10, "3,3,2,2"]))
+
+
 @st.composite
-def trajectory_files(draw: st.DrawFn, base: dict[str, Any]) -> bytes:
-    """The exported trajectory with a few fields replaced, removed or damaged (samples too)."""
+def trajectory_files(draw: st.DrawFn, base: dict[str, Any], keys: Sequence[str] = tuple(TRAJ_KEYS),
+                     counts: bool = False) -> bytes:
+    """The exported trajectory with a few fields replaced, removed or damaged (samples too); with `counts`, the
+    legs' joint counts too (leg_joint_counts damaged, the other format's joints_per_leg added, the format changed)."""
     d = json.loads(json.dumps(base))
     for _ in range(draw(st.integers(0, 3))):
-        kind = draw(st.sampled_from(["field", "drop", "sample", "times"]))
-        if kind in ("field", "drop"):
-            path = draw(st.sampled_from(TRAJ_KEYS)).split(".")
+        kind = draw(st.sampled_from(["field", "drop", "sample", "times", *(["counts"] * 3 if counts else [])]))
+        if kind == "counts":
+            key, value = draw(st.sampled_from([("leg_joint_counts", leg_counts), ("joints_per_leg", anything),
+                                               ("format", st.sampled_from(["modgait-trajectory/1", None]))]))
+            d[key] = draw(value)
+        elif kind in ("field", "drop"):
+            path = draw(st.sampled_from(keys)).split(".")
             parent = d
             for p in path[:-1]:
                 parent = parent.get(p, {}) if isinstance(parent, dict) else {}
@@ -364,6 +393,24 @@ def test_generated_trajectory_files(exported: dict[str, Any], data: st.DataObjec
     force = ["--force"] if data.draw(st.booleans()) else []  # the short test gait falls: refused without --force
     with sandbox() as sb:
         path = sb.write("in/t.json", traj)
+        sb.run(["deploy", path, "--dry-run", "--json", *force], json_keys=("ok",), codes=(0, 1, 2))
+        sb.run(["replay-trajectory", path, "--json"], json_keys=("within", "objectives"), codes=(0, 1, 2))
+
+
+@bounded(30)
+@given(data=st.data())
+def test_generated_mixed_trajectory_files(exported_mixed: dict[str, Any], data: st.DataObject):
+    """Legs of different joint counts (modgait-trajectory/2), as JSON or as CSV whose sidecar is damaged: a malformed
+    count is one line naming the field, exit 2, nothing written."""
+    as_csv = data.draw(st.booleans())
+    traj = data.draw(trajectory_files(exported_mixed["meta" if as_csv else "json"], TRAJ_KEYS_V2, counts=True))
+    force = ["--force"] if data.draw(st.booleans()) else []
+    with sandbox() as sb:
+        if as_csv:
+            path = sb.write("in/t.csv", exported_mixed["csv"])
+            sb.write("in/t.meta.json", traj)
+        else:
+            path = sb.write("in/t.json", traj)
         sb.run(["deploy", path, "--dry-run", "--json", *force], json_keys=("ok",), codes=(0, 1, 2))
         sb.run(["replay-trajectory", path, "--json"], json_keys=("within", "objectives"), codes=(0, 1, 2))
 

@@ -1,4 +1,8 @@
-"""Trajectory files (``modgait-trajectory/1``): typed dataclass, validating loader, atomic JSON/CSV writer."""
+"""Trajectory files (``modgait-trajectory/1`` and ``/2``): typed dataclass, validating loader, atomic JSON/CSV writer.
+
+``/1`` has one ``joints_per_leg`` for every leg; ``/2`` has each leg's own count, ``leg_joint_counts``, and is written
+only for a robot whose legs differ (a uniform robot's file stays ``/1``, byte for byte). Both load.
+"""
 
 from __future__ import annotations
 
@@ -17,7 +21,9 @@ import numpy as np
 from modgait.core.atomic import atomic_write_text
 from modgait.core.errors import UserError
 
-FORMAT = "modgait-trajectory/1"
+FORMAT = "modgait-trajectory/1"  # every leg has joints_per_leg joints
+FORMAT_V2 = "modgait-trajectory/2"  # leg i has leg_joint_counts[i - 1] joints
+FORMATS = (FORMAT, FORMAT_V2)
 UNITS = {"time": "s", "angle": "rad", "torque": "N m"}
 REQUIRED_KEYS = (
     "format",
@@ -41,6 +47,7 @@ REQUIRED_KEYS = (
     "t_s",
     "q_rad",
 )
+REQUIRED_KEYS_V2 = tuple("leg_joint_counts" if k == "joints_per_leg" else k for k in REQUIRED_KEYS)
 LIMIT_KEYS = ("position_rad", "velocity_rad_s", "torque_nm", "kp", "kd")
 META_SUFFIX = ".meta.json"
 # No joint of a modular robot turns further than this (the serial protocol's int16 targets reach +-16.38 rad); a
@@ -131,18 +138,21 @@ class Limits:
 
 @dataclass(kw_only=True)
 class Trajectory:
-    """A joint trajectory for one gait; field names equal the JSON keys of ``modgait-trajectory/1``.
+    """A joint trajectory for one gait; field names equal the JSON keys of ``modgait-trajectory/1`` and ``/2``.
 
     ``limits`` may be given as a ``Limits`` or as the JSON dict; ``t_s`` (N,) and ``q_rad`` (N, n_joints)
     are converted to float numpy arrays.  Everything is validated on construction (UserError naming the
-    field).
+    field).  The legs' joint counts are given as ``joints_per_leg`` (one for all) or ``leg_joint_counts`` (one
+    per leg); without ``format`` the file is ``/1`` when every leg has the same count, else ``/2``. After
+    validation ``leg_joint_counts`` is always set, and ``joints_per_leg`` is set in a ``/1`` file (None in ``/2``).
     """
 
     robot: str
     gait: str
     terrain: str
     n_legs: int
-    joints_per_leg: int
+    joints_per_leg: int | None = None
+    leg_joint_counts: list[int] | None = None
     joint_names: list[str]
     joint_leg: list[int]
     rate_hz: float
@@ -158,7 +168,7 @@ class Trajectory:
     t_s: np.ndarray
     q_rad: np.ndarray
     units: dict[str, str] = field(default_factory=lambda: dict(UNITS))
-    format: str = FORMAT
+    format: str | None = None  # FORMAT or FORMAT_V2; None: the first of them that holds the legs' counts
     # optional producer metadata (JSON object), kept through save/load; the exporter stores the problem
     # config, decision vector and settle/ramp/walk timing here so that a replay can rebuild the simulation
     extra: dict[str, Any] = field(default_factory=dict)
@@ -186,6 +196,10 @@ class Trajectory:
         """Column indices of q_rad that belong to ``leg``, in column order."""
         return [i for i, lg in enumerate(self.joint_leg) if lg == leg]
 
+    def count_field(self, leg: int) -> str:
+        """The JSON field that holds ``leg``'s joint count (for error messages)."""
+        return "joints_per_leg" if self.format == FORMAT else f"leg_joint_counts[{leg - 1}]"
+
     @property
     def torque_violation(self) -> float:
         """constraint.torque_violation (> 0 means the torque limit was exceeded in simulation)."""
@@ -207,17 +221,45 @@ class Trajectory:
 
     def _check_identity(self) -> None:
         """format, robot, gait, terrain."""
-        if self.format != FORMAT:
-            raise _err("format", f"{self.format!r} is not {FORMAT!r}", f"export the trajectory as {FORMAT}")
+        if self.format is not None and self.format not in FORMATS:
+            raise _err("format", f"{self.format!r} is not {FORMAT!r} or {FORMAT_V2!r}",
+                       f"export the trajectory as {FORMAT} (or {FORMAT_V2} for legs of different joint counts)")
         self.robot = _str(self.robot, "robot")
         self.gait = _str(self.gait, "gait")
         self.terrain = _str(self.terrain, "terrain")
 
     def _check_leg_counts(self) -> int:
-        """n_legs and joints_per_leg; return the number of joint columns they imply."""
+        """n_legs, the legs' joint counts and the format they need; return the number of joint columns."""
         self.n_legs = _int(self.n_legs, "n_legs")
-        self.joints_per_leg = _int(self.joints_per_leg, "joints_per_leg")
-        return self.n_legs * self.joints_per_leg
+        counts = None if self.leg_joint_counts is None else self._counts(self.leg_joint_counts)
+        if self.format is None:
+            self.format = FORMAT_V2 if counts is not None and len(set(counts)) > 1 else FORMAT
+            if self.format == FORMAT and counts and self.joints_per_leg is None:
+                self.joints_per_leg = counts[0]
+        if self.format == FORMAT:
+            jpl = _int(self.joints_per_leg, "joints_per_leg")
+            if counts is not None and counts != [jpl] * self.n_legs:
+                raise _err("leg_joint_counts", f"{counts} contradicts joints_per_leg={jpl} of {FORMAT}",
+                           f"drop it, or write {FORMAT_V2} without joints_per_leg")
+            self.joints_per_leg, self.leg_joint_counts = jpl, [jpl] * self.n_legs
+        else:
+            if counts is None:
+                raise _err("leg_joint_counts", f"missing ({FORMAT_V2} gives each leg's joint count)",
+                           "add one joint count per leg")
+            if self.joints_per_leg is not None:
+                raise _err("joints_per_leg", f"not a key of {FORMAT_V2} (each leg's count is in leg_joint_counts)",
+                           "drop it")
+            self.leg_joint_counts = counts
+        return sum(self.leg_joint_counts)
+
+    def _counts(self, value: Any) -> list[int]:
+        """leg_joint_counts: one integer >= 1 per leg."""
+        if not isinstance(value, list | tuple):
+            raise _err("leg_joint_counts", f"expected a list of integers, got {type(value).__name__}",
+                       "write one joint count per leg, e.g. [3, 3, 2, 2]")
+        if len(value) != self.n_legs:
+            raise _err("leg_joint_counts", f"{len(value)} counts for n_legs={self.n_legs}", "one count per leg")
+        return [_int(v, f"leg_joint_counts[{i}]") for i, v in enumerate(value)]
 
     def _check_units(self) -> None:
         """units must be exactly UNITS (no conversion on load)."""
@@ -234,7 +276,7 @@ class Trajectory:
             got = len(self.joint_names) if isinstance(self.joint_names, list | tuple) else type(self.joint_names)
             raise _err(
                 "joint_names",
-                f"expected {n_joints} names (n_legs*joints_per_leg), got {got}",
+                f"expected {n_joints} names ({self._total()}), got {got}",
                 "one name per q_rad column",
             )
         self.joint_names = [_str(n, f"joint_names[{i}]") for i, n in enumerate(self.joint_names)]
@@ -244,21 +286,28 @@ class Trajectory:
             if any(c in n for c in ',"\n\r'):
                 raise _err(f"joint_names[{i}]", f"{n!r} contains a comma, quote or newline", "use plain names")
 
+    def _total(self) -> str:
+        """How the number of joint columns follows from the file (for error messages)."""
+        return "n_legs*joints_per_leg" if self.format == FORMAT else "the sum of leg_joint_counts"
+
     def _check_joint_leg(self, n_joints: int) -> None:
-        """One 1-based leg number per column, joints_per_leg columns for every leg."""
+        """One 1-based leg number per column, as many columns for every leg as its joint count."""
         if not isinstance(self.joint_leg, list | tuple) or len(self.joint_leg) != n_joints:
             raise _err("joint_leg", f"expected {n_joints} leg numbers", "one 1-based leg number per q_rad column")
         self.joint_leg = [_int(x, f"joint_leg[{i}]", 1) for i, x in enumerate(self.joint_leg)]
         for i, lg in enumerate(self.joint_leg):
             if lg > self.n_legs:
                 raise _err(f"joint_leg[{i}]", f"leg {lg} > n_legs={self.n_legs}", "use leg numbers 1..n_legs")
-        for lg in range(1, self.n_legs + 1):
+        assert self.leg_joint_counts is not None  # set by _check_leg_counts
+        for lg, want in enumerate(self.leg_joint_counts, start=1):
             c = self.joint_leg.count(lg)
-            if c != self.joints_per_leg:
+            if c != want:
+                key = self.count_field(lg)
                 raise _err(
                     "joint_leg",
-                    f"leg {lg} has {c} joints, expected joints_per_leg={self.joints_per_leg}",
-                    "assign joints_per_leg columns to every leg",
+                    f"leg {lg} has {c} joints, expected {key}={want}",
+                    f"assign {key} columns to leg {lg}" if self.format == FORMAT_V2
+                    else "assign joints_per_leg columns to every leg",
                 )
 
     def _check_gait_timing(self) -> None:
@@ -367,7 +416,8 @@ class Trajectory:
             "gait": self.gait,
             "terrain": self.terrain,
             "n_legs": self.n_legs,
-            "joints_per_leg": self.joints_per_leg,
+            **({"joints_per_leg": self.joints_per_leg} if self.format == FORMAT
+               else {"leg_joint_counts": list(self.leg_joint_counts or ())}),
             "joint_names": list(self.joint_names),
             "joint_leg": list(self.joint_leg),
             "rate_hz": self.rate_hz,
@@ -396,10 +446,17 @@ class Trajectory:
         """Build and validate from a parsed JSON object (UserError naming a missing or bad key)."""
         if not isinstance(d, Mapping):
             raise UserError(f"trajectory: top level is {type(d).__name__}, not an object; fix: export a JSON object")
-        for k in REQUIRED_KEYS:
+        if "format" in d and d["format"] not in FORMATS:  # (None would mean "the format that fits" to the class)
+            raise _err("format", f"{d['format']!r} is not {FORMAT!r} or {FORMAT_V2!r}",
+                       f"export the trajectory as {FORMAT} (or {FORMAT_V2} for legs of different joint counts)")
+        keys = REQUIRED_KEYS_V2 if d.get("format") == FORMAT_V2 else REQUIRED_KEYS
+        for k in keys:
             if k not in d:
                 raise _err(k, "missing", f"add '{k}' (re-export the trajectory with the modgait exporter)")
-        kwargs = {k: d[k] for k in REQUIRED_KEYS}
+        kwargs = {k: d[k] for k in keys}
+        for k in ("joints_per_leg", "leg_joint_counts"):  # the other format's key: refused if it contradicts
+            if k in d and d[k] is not None:
+                kwargs.setdefault(k, d[k])
         kwargs["units"] = d.get("units", dict(UNITS))
         extra = d.get("extra", {})
         if not isinstance(extra, Mapping):

@@ -105,7 +105,8 @@ def plan_legs(checked: CheckedTrajectory) -> dict[int, LegPlan]:
             raise UserError(f"trajectory field 'joint_leg': leg {leg} outside 1..254; fix: renumber the legs")
         cols = traj.leg_columns(leg)
         if len(cols) > MAX_JOINTS:
-            raise UserError(f"trajectory field 'joints_per_leg': {len(cols)} > {MAX_JOINTS}; fix: split the leg")
+            raise UserError(f"trajectory field '{traj.count_field(leg)}': {len(cols)} > {MAX_JOINTS}; fix: split the "
+                            "leg")
         start = StartParams(
             n_joints=len(cols),
             sample_period_us=period_us,

@@ -66,7 +66,7 @@ def spline_velocities(traj: Trajectory) -> np.ndarray:
 
 def trajectory_meta(traj: Trajectory) -> dict[str, Any]:
     """The trajectory's description without its samples (the bag's custom data)."""
-    return {"format": "modgait-trajectory/1 as rosbag2", "robot": traj.robot, "gait": traj.gait,
+    return {"format": f"{traj.format} as rosbag2", "robot": traj.robot, "gait": traj.gait,
             "terrain": traj.terrain, "rate_hz": traj.rate_hz, "period_s": traj.period_s,
             "duty_factor": traj.duty_factor, "cycles": traj.cycles, "joint_names": traj.joint_names,
             "objectives": traj.objectives, "constraint": traj.constraint, "fell": traj.fell,

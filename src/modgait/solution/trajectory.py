@@ -3,9 +3,10 @@
 Export samples the gait generator's continuous-time targets q*(t) (standing, the start-up steps into the gait,
 then the walking cycles: ``modgait.gait.timeline.targets_at``) at ``t_k = k / rate`` from 0 to the first sample
 at or after the end of the last cycle: at the control rate these are the evaluated targets, sample for sample,
-start-up included. The file (``modgait-trajectory/1``, see ``modgait.core.trajectory_file``) starts at t = 0 in
-the standing pose; ``extra.startup_start_s`` is where the start-up begins and ``extra.walk_start_s`` where the
-cyclic part starts (a controller may loop ``[walk_start_s, walk_start_s + period_s)``).
+start-up included. The file (``modgait-trajectory/1``, or ``/2`` for legs of different joint counts; see
+``modgait.core.trajectory_file``) starts at t = 0 in the standing pose; ``extra.startup_start_s`` is where the
+start-up begins and ``extra.walk_start_s`` where the cyclic part starts (a controller may loop
+``[walk_start_s, walk_start_s + period_s)``).
 
 Replay rebuilds the problem from ``extra.problem``, resamples the file to the control rate (cubic spline per
 joint; the samples themselves where the control grid is a subset of the file's), simulates it on the
@@ -78,11 +79,6 @@ def build_trajectory(ev: Evaluator, x: NDArray[np.float64], rate_hz: float, metr
     if missing:
         raise UserError(f"solution metrics lack {', '.join(missing)}; re-evaluate the solution")
     robot, cfg = ev.robot, ev.cfg
-    per_leg = sorted({len(leg.joint_ids) for leg in robot.legs})
-    if len(per_leg) > 1:  # the file format has one joints_per_leg (core/trajectory_file.py)
-        raise UserError(f"export-trajectory: the legs of {robot.name} have {' or '.join(map(str, per_leg))} joints; "
-                        "a trajectory file (modgait-trajectory/1) needs the same number on every leg: evaluate, "
-                        "render or export-mcap it instead")
     p = decode(x, robot.n_legs)
     tm = timing(p)
     tl = ev.schedule(x).timeline()
@@ -119,7 +115,7 @@ def build_trajectory(ev: Evaluator, x: NDArray[np.float64], rate_hz: float, metr
     }
     return Trajectory(
         robot=str(cfg.robot), gait=ev.pattern.name, terrain=cfg.terrain.label(), n_legs=nl,
-        joints_per_leg=robot.n_joints // nl, joint_names=robot.joint_names(),
+        leg_joint_counts=[len(leg.joint_ids) for leg in robot.legs], joint_names=robot.joint_names(),
         joint_leg=[j.leg for j in robot.joints], rate_hz=float(rate_hz), period_s=tm.period_s,
         duty_factor=p.duty, phases=[float(v) for v in ev.pattern.phases], cycles=n_cycles, limits=lim,
         objectives={k: float(metrics[k]) for k in OBJECTIVE_KEYS},
