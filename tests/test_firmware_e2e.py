@@ -79,10 +79,10 @@ def expected_rounds(targets: np.ndarray, period_us: int, cmd_us: int) -> list[tu
 
 
 def received_rounds(rig: LegSimRig, leg: int) -> tuple[list[float], list[tuple[int, ...]]]:
-    """(gateway time, angle words of motors 1..3) of every command round leg-sim sent."""
+    """(gateway time, angle words of the leg's motors) of every command round leg-sim sent."""
     log = rig.sims[leg].gateway.frames("to_bus")  # one snapshot: leg-sim keeps commanding (holding) meanwhile
     per_motor = [[(t, msg) for t, msg in log if cg.split_id(msg.arbitration_id)[0] == cg.CommType.MOTION
-                  and cg.split_id(msg.arbitration_id)[2] == m] for m in rig.motor_ids]  # fmt: skip
+                  and cg.split_id(msg.arbitration_id)[2] == m] for m in rig.motors_of(leg)]  # fmt: skip
     n = min(len(p) for p in per_motor)
     assert max(len(p) for p in per_motor) - n <= 1  # every round commands all motors
     times = [per_motor[0][i][0] for i in range(n)]
@@ -149,6 +149,39 @@ def test_deploy_to_six_leg_sims_exact_positions_at_the_command_rate_despite_link
         dt = np.diff(times[start:end + 1])
         assert abs(np.median(dt) - CMD_US * 1e-6) < 0.05 * CMD_US * 1e-6, leg
         assert abs(np.mean(dt) - CMD_US * 1e-6) < 0.10 * CMD_US * 1e-6, leg
+
+
+def test_legs_of_different_joint_counts_each_get_their_own_through_the_firmware(firmware_bin, tmp_path):
+    """The mixed quadruped (modgait-trajectory/2, legs of 3, 3, 2 and 2 joints): each leg-sim is configured with its
+    leg's motors, accepts a START of that many joints and commands exactly those motors with the playback rule."""
+    robot = Path(__file__).resolve().parents[1] / "examples" / "mixed_quadruped.toml"
+    path = tmp_path / "mixed.json"
+    res = cli("export-trajectory", "--robot", str(robot), "--gait", "trot", "--set", "L=0.1,V=0.1,H=0.1",
+              "--rate", "50", "--cycles", "1", "-o", str(path))
+    assert res.code == 0, res.traceback or res.err
+    traj = load_trajectory(path)
+    assert traj.leg_joint_counts == [3, 3, 2, 2]
+    motors = {leg: tuple(range(1, len(traj.leg_columns(leg)) + 1)) for leg in traj.legs}
+    q0 = {leg: traj.q_rad[0, traj.leg_columns(leg)] + OFFSET_RAD for leg in traj.legs}
+    with LegSimRig(firmware_bin / "leg-sim", legs=traj.legs, leg_motor_ids=motors, args=SIM_ARGS,
+                   initial_angles=q0) as rig:
+        res = subprocess.run([*DEPLOY, str(path), "--legs-map", rig.legs_map(), "--json"], capture_output=True,
+                             text=True, timeout=120)  # fmt: skip
+        assert res.returncode == 0, res.stderr
+        time.sleep(0.1)
+        rounds = {leg: received_rounds(rig, leg) for leg in traj.legs}
+        other = {leg: rig.frames_to(leg, 3, cg.CommType.MOTION) for leg in (3, 4)}
+    assert json.loads(res.stdout)["samples_sent"] == traj.n_samples
+    period_us = int(round(1e6 / traj.rate_hz))
+    for leg in traj.legs:
+        rep = rig.reports[leg]
+        assert rep["applied"] == traj.n_samples and rep["state"] == "IDLE", leg
+        assert not {"START_CLAMPED", "LIMIT_REFUSED"} & set(pr.flag_names(rep["flags"])), leg
+        expected = expected_rounds(traj.q_rad[:, traj.leg_columns(leg)], period_us, CMD_US)
+        _, got = rounds[leg]
+        assert {len(w) for w in got} == {len(motors[leg])}, leg
+        assert _collapse(got[got.index(expected[0]):])[:len(_collapse(expected))] == _collapse(expected), leg
+    assert other == {3: [], 4: []}  # a 2-joint leg's board never addresses a third motor
 
 
 # ---------------------------------------------------------------------------------------------- safety

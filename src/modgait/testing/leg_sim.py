@@ -65,11 +65,16 @@ def _read_line(proc: subprocess.Popen[bytes], deadline: float) -> str:
 
 @dataclass
 class LegSimRig:
-    """Start one leg-sim per leg (``args`` for all, ``leg_args`` per leg) with motors at ``initial_angles``."""
+    """Start one leg-sim per leg (``args`` for all, ``leg_args`` per leg) with motors at ``initial_angles``.
+
+    Each leg drives ``motor_ids`` (one CAN id per joint), or ``leg_motor_ids[leg]`` for a leg with its own joint
+    count (a robot whose legs differ: each board is configured with its leg's motors).
+    """
 
     binary: Path
     legs: Iterable[int]
     motor_ids: Sequence[int] = (1, 2, 3)
+    leg_motor_ids: Mapping[int, Sequence[int]] = field(default_factory=dict)
     args: Sequence[str] = ()
     leg_args: Mapping[int, Sequence[str]] = field(default_factory=dict)
     initial_angles: Mapping[int, Sequence[float]] = field(default_factory=dict)
@@ -87,8 +92,9 @@ class LegSimRig:
         deadline = time.monotonic() + timeout_s
         for leg in self.legs:
             channel = f"legsim-{leg}-{uuid.uuid4().hex}"
-            motors = {m: FakeCyberGearMotor(channel, m) for m in self.motor_ids}
-            for m, angle in zip(self.motor_ids, self.initial_angles.get(leg, ()), strict=False):
+            ids = self.motors_of(leg)
+            motors = {m: FakeCyberGearMotor(channel, m) for m in ids}
+            for m, angle in zip(ids, self.initial_angles.get(leg, ()), strict=False):
                 motors[m].angle_rad = float(angle)
             for motor in motors.values():
                 motor.start()
@@ -98,7 +104,7 @@ class LegSimRig:
             log_path = self._workdir / f"leg{leg}.events.jsonl"
             report_path = self._workdir / f"leg{leg}.report.json"
             cmd = [str(self.binary), "--leg", str(leg), "--pty", "--can-socket", sock,
-                   "--motors", ",".join(str(m) for m in self.motor_ids), "--log", str(log_path),
+                   "--motors", ",".join(str(m) for m in ids), "--log", str(log_path),
                    "--report", str(report_path), *self.args, *self.leg_args.get(leg, ())]  # fmt: skip
             proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
             sim = SimLeg(leg, proc, "", gateway, bus, motors, log_path, report_path)
@@ -113,6 +119,10 @@ class LegSimRig:
             if not gateway.wait_connected(max(0.1, deadline - time.monotonic())):
                 raise RuntimeError(f"leg-sim for leg {leg} did not connect to its CAN gateway")
         return self
+
+    def motors_of(self, leg: int) -> tuple[int, ...]:
+        """The CAN ids of ``leg``'s motors, in its joints' order."""
+        return tuple(self.leg_motor_ids.get(leg, self.motor_ids))
 
     def ports(self) -> dict[int, str]:
         """{leg: pty path} for deploy_trajectory(legs_map=...)."""
