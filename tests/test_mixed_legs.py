@@ -1,6 +1,6 @@
-"""Legs of different joint counts end to end: evaluate -> export-trajectory (modgait-trajectory/2, JSON and CSV)
--> replay -> deploy --dry-run -> deploy over a pty to a fake controller; the format's leg_joint_counts and its
-refusals; old (/1) files unchanged."""
+"""Legs of different joint counts end to end: evaluate -> export-trajectory (modgait-trajectory/2, JSON, CSV and
+ros2bag) -> replay -> deploy --dry-run -> deploy over a pty to a fake controller; the format's leg_joint_counts and
+its refusals; old (/1) files unchanged. (Through the firmware: tests/test_firmware_e2e.py.)"""
 
 from __future__ import annotations
 
@@ -12,6 +12,9 @@ from typing import Any
 
 import numpy as np
 import pytest
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
+from ruamel.yaml import YAML  # rosbags' own YAML reader
 
 from modgait.core.errors import UserError
 from modgait.core.trajectory_file import FORMAT, FORMAT_V2, Trajectory, load_trajectory, save_trajectory
@@ -139,6 +142,27 @@ def test_deploy_streams_each_leg_its_own_joint_count(exported: dict[str, Any]):
     for leg, want in ((1, [60, 165, 165]), (3, [60, 165])):
         lim = np.array(ctrl.starts[leg][0].position_limits_rad)
         assert np.max(np.abs(lim - np.radians(want)[:, None] * [-1, 1])) <= ANGLE_SCALE_RAD
+
+
+def test_ros2bag_of_the_mixed_robot(exported: dict[str, Any]):
+    """--format ros2bag at the CSV's rate and cycles: the JointTrajectory is the CSV's samples, its 10 joints the
+    URDF's, and the bag's description says which leg has how many."""
+    bag = exported["dir"] / "bag"
+    res = cli("export-trajectory", *WALK, "--rate", "50", "--cycles", "1", "--format", "ros2bag", "-o", bag)
+    assert res.code == 0, res.traceback or res.err
+    csv = load_trajectory(exported["csv"])
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(bag) as r:
+        msgs = {c.topic: ts.deserialize_cdr(raw, c.msgtype) for c, _, raw in r.messages()
+                if c.topic != "/joint_states"}
+    jt = msgs["/joint_trajectory_controller/joint_trajectory"]
+    assert list(jt.joint_names) == csv.joint_names and len(jt.points) == csv.n_samples
+    assert np.array_equal(np.array([p.positions for p in jt.points]), csv.q_rad)
+    assert msgs["/robot_description"].data.count('type="revolute"') == 10
+    info = YAML(typ="safe").load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    meta = json.loads(info["custom_data"]["modgait.trajectory"])
+    assert meta["format"] == "modgait-trajectory/2 as rosbag2" and meta["leg_joint_counts"] == COUNTS
+    assert meta["joint_leg"] == csv.joint_leg
 
 
 # ---------------------------------------------------------------------------------------------- the format

@@ -59,6 +59,11 @@ def _err(field_name: str, problem: str, fix: str) -> UserError:
     return UserError(f"trajectory field '{field_name}': {problem}; fix: {fix}")
 
 
+def _format_error(value: Any) -> UserError:
+    return _err("format", f"{value!r} is not {FORMAT!r} or {FORMAT_V2!r}",
+                f"export the trajectory as {FORMAT} (or {FORMAT_V2} for legs of different joint counts)")
+
+
 def _num(value: Any, name: str, *, positive: bool = False, nonneg: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
         raise _err(name, f"expected a number, got {type(value).__name__}", "write a JSON number")
@@ -222,8 +227,7 @@ class Trajectory:
     def _check_identity(self) -> None:
         """format, robot, gait, terrain."""
         if self.format is not None and self.format not in FORMATS:
-            raise _err("format", f"{self.format!r} is not {FORMAT!r} or {FORMAT_V2!r}",
-                       f"export the trajectory as {FORMAT} (or {FORMAT_V2} for legs of different joint counts)")
+            raise _format_error(self.format)
         self.robot = _str(self.robot, "robot")
         self.gait = _str(self.gait, "gait")
         self.terrain = _str(self.terrain, "terrain")
@@ -447,8 +451,7 @@ class Trajectory:
         if not isinstance(d, Mapping):
             raise UserError(f"trajectory: top level is {type(d).__name__}, not an object; fix: export a JSON object")
         if "format" in d and d["format"] not in FORMATS:  # (None would mean "the format that fits" to the class)
-            raise _err("format", f"{d['format']!r} is not {FORMAT!r} or {FORMAT_V2!r}",
-                       f"export the trajectory as {FORMAT} (or {FORMAT_V2} for legs of different joint counts)")
+            raise _format_error(d["format"])
         keys = REQUIRED_KEYS_V2 if d.get("format") == FORMAT_V2 else REQUIRED_KEYS
         for k in keys:
             if k not in d:

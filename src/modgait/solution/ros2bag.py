@@ -31,7 +31,7 @@ from scipy.interpolate import CubicSpline
 from modgait.core.atomic import atomic_dir
 from modgait.core.errors import UserError
 from modgait.core.jsonsafe import json_safe
-from modgait.core.trajectory_file import Trajectory
+from modgait.core.trajectory_file import FORMAT_V2, Trajectory
 from modgait.problem.evaluator import cached_evaluator
 from modgait.sim.urdf import to_urdf
 from modgait.solution.source import SolutionSource, solution_metrics
@@ -71,7 +71,10 @@ def trajectory_meta(traj: Trajectory) -> dict[str, Any]:
             "duty_factor": traj.duty_factor, "cycles": traj.cycles, "joint_names": traj.joint_names,
             "objectives": traj.objectives, "constraint": traj.constraint, "fell": traj.fell,
             "success": traj.success, "walk_start_s": traj.extra.get("walk_start_s"),
-            "source": traj.extra.get("source")}
+            "source": traj.extra.get("source"),
+            # legs of different joint counts: which joint is on which leg (a uniform robot's description unchanged)
+            **({"leg_joint_counts": traj.leg_joint_counts, "joint_leg": traj.joint_leg}
+               if traj.format == FORMAT_V2 else {})}
 
 
 def write_ros2bag(traj: Trajectory, urdf: str, out: Path) -> dict[str, int]:
