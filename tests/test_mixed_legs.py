@@ -18,7 +18,7 @@ from ruamel.yaml import YAML  # rosbags' own YAML reader
 
 from modgait.core.errors import UserError
 from modgait.core.trajectory_file import FORMAT, FORMAT_V2, Trajectory, load_trajectory, save_trajectory
-from modgait.deploy.checks import feasibility_from
+from modgait.deploy.checks import check_trajectory, feasibility_from
 from modgait.deploy.ports import FdPort
 from modgait.deploy.protocol import ANGLE_SCALE_RAD, OVERHEAD, START_FIXED
 from modgait.deploy.session import deploy_trajectory
@@ -111,6 +111,19 @@ def test_deploy_dry_run_sizes_every_legs_frames_by_its_own_count(exported: dict[
         # 3 + 3 + 2 + 2 joints: 2 x 3-joint and 2 x 2-joint frame sizes (uniform 3 would be 4 x the first)
         assert out["bytes_encoded"] == 2 * _frame_bytes(3, traj.n_samples) + 2 * _frame_bytes(2, traj.n_samples)
     assert out["bytes_encoded"] == 2 * 6740 + 2 * 6180  # the CSV: 51 + 278 * 24 + 17 and 47 + 278 * 22 + 17
+
+
+def test_deploy_checks_every_joint_against_its_own_limits(exported: dict[str, Any]):
+    """The robot model's ranges per joint column (twister +-60 deg, pivot +-165 deg), whatever its leg's count; a
+    rear leg's joint beyond its range is refused naming that joint, before any frame."""
+    traj = load_trajectory(exported["csv"])
+    lim = check_trajectory(traj, kinematics_only=True).limits
+    hi_deg = [60, 165, 165, 60, 165, 165, 60, 165, 60, 165]
+    assert np.max(np.abs(lim.hi_rad - np.radians(hi_deg))) < 1e-12
+    assert np.max(np.abs(lim.lo_rad + np.radians(hi_deg))) < 1e-12
+    traj.q_rad[100, 8] = 1.1  # leg4_yaw: 63 deg (a 3-joint reading of the columns would take it for leg3's knee)
+    with pytest.raises(UserError, match=r"leg4_yaw.* at 1\.1 rad is outside the allowed range.*nothing was sent"):
+        check_trajectory(traj, kinematics_only=True)
 
 
 def test_deploy_streams_each_leg_its_own_joint_count(exported: dict[str, Any]):
