@@ -7,9 +7,11 @@ from __future__ import annotations
 import json
 import os
 import tty
+import uuid
 from pathlib import Path
 from typing import Any
 
+import can
 import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader
@@ -19,6 +21,7 @@ from ruamel.yaml import YAML  # rosbags' own YAML reader
 from modgait.core.errors import UserError
 from modgait.core.trajectory_file import FORMAT, FORMAT_V2, Trajectory, load_trajectory, save_trajectory
 from modgait.deploy.checks import check_trajectory, feasibility_from
+from modgait.deploy.cybergear import CyberGearBus
 from modgait.deploy.ports import FdPort
 from modgait.deploy.protocol import ANGLE_SCALE_RAD, OVERHEAD, START_FIXED
 from modgait.deploy.session import deploy_trajectory
@@ -27,7 +30,8 @@ from modgait.problem.config import ProblemConfig
 from modgait.problem.evaluator import Evaluator
 from modgait.solution.trajectory import demanded_torque
 from modgait.testing.fake_controller import FakeLegController
-from modgait.testing.synthetic import synthetic_trajectory
+from modgait.testing.fake_cybergear import FakeCyberGearMotor
+from modgait.testing.synthetic import synthetic_trajectory, unsimulated_feasibility
 from tests.cli_inproc import assert_user_error, cli, snapshot
 
 ROBOT = Path(__file__).resolve().parents[1] / "examples" / "mixed_quadruped.toml"
@@ -176,6 +180,44 @@ def test_ros2bag_of_the_mixed_robot(exported: dict[str, Any]):
     meta = json.loads(info["custom_data"]["modgait.trajectory"])
     assert meta["format"] == "modgait-trajectory/2 as rosbag2" and meta["leg_joint_counts"] == COUNTS
     assert meta["joint_leg"] == csv.joint_leg
+
+
+def _deploy_with_can(traj: Trajectory, leg: int, n_motors: int) -> tuple[Any, list[FakeCyberGearMotor], list[str]]:
+    """Deploy `traj` over a pty to a fake controller whose `leg` drives `n_motors` fake CyberGears over CAN."""
+    ch = f"modgait-mixed-{uuid.uuid4().hex}"
+    motors = [FakeCyberGearMotor(ch, m).start() for m in range(1, n_motors + 1)]
+    bus = can.Bus(interface="virtual", channel=ch)
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    ctrl = FakeLegController(FdPort(master), motors={leg: CyberGearBus(bus, list(range(1, n_motors + 1)),
+                                                                       can_timeout_s=5.0, reply_timeout_s=0.5)})
+    th = ctrl.start_thread(timeout_s=30.0)
+    try:
+        summary = deploy_trajectory(traj, port=os.ttyname(slave), feasibility=unsimulated_feasibility(traj),
+                                    realtime=False, ack_timeout_s=0.2, max_retries=3)
+    finally:
+        ctrl.stop()
+        th.join(5)
+        os.close(slave)
+        for m in motors:
+            m.close()
+        bus.shutdown()
+    return summary, motors, ctrl.events
+
+
+def test_a_controller_with_motors_takes_only_its_legs_joint_count(exported: dict[str, Any]):
+    """A rear leg's controller driving 2 CyberGears plays the 2-joint leg; one driving 2 motors refuses the 3 joints
+    of a front leg's START (BAD_PAYLOAD, as the firmware), and the deploy stops with an error."""
+    traj = load_trajectory(exported["csv"])
+    summary, motors, _ = _deploy_with_can(traj, 3, 2)
+    assert summary.ok, summary.error
+    last = traj.q_rad[-1, traj.leg_columns(3)]
+    for m, q in zip(motors, last, strict=True):
+        assert len(m.commands) == traj.n_samples and abs(m.angle_rad - q) <= ANGLE_SCALE_RAD / 2 + 1e-3
+    summary, motors, events = _deploy_with_can(traj, 1, 2)
+    assert not summary.ok and "BAD_PAYLOAD" in str(summary.error), summary.error
+    assert any(e.startswith("leg 1: START seq ") and e.endswith(" refused: 3 joints for 2 motors") for e in events)
+    assert all(not m.commands for m in motors)
 
 
 # ---------------------------------------------------------------------------------------------- the format

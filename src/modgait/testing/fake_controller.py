@@ -120,7 +120,9 @@ class FakeLegController:
       * ``drop_ack_every`` / ``corrupt_ack_every``: drop / corrupt every K-th reply (host must retransmit;
         the retransmission is then a duplicate).
       * ``drop_byte_every``: delete every N-th received byte (exercises length/resync recovery).
-    ``motors`` optionally maps leg -> CyberGearBus: START starts motors, TARGETS commands them, ESTOP stops.
+    ``motors`` optionally maps leg -> CyberGearBus: START starts motors, TARGETS commands them, ESTOP stops. A leg
+    with a bus accepts only a START of as many joints as the bus has motors (BAD_PAYLOAD otherwise, as the
+    firmware's ``n_motors``); a leg without one accepts any joint count 1..MAX_JOINTS.
     ``status_flags`` optionally maps leg -> the STATUS flags it reports (what the firmware would set after clamping
     or refusing something; the fake itself clamps nothing, so by default it reports 0).
     """
@@ -339,6 +341,12 @@ class FakeLegController:
             self.events.append(f"leg {f.leg_id}: START seq {f.seq} refused: implausible {params}")
             self._nack(f.leg_id, f.seq, NackReason.BAD_PAYLOAD, s.expected_seq)
             return
+        bus = self.motors.get(f.leg_id)
+        if bus is not None and params.n_joints != len(bus.motor_ids):  # as the firmware: one joint per motor
+            self.events.append(f"leg {f.leg_id}: START seq {f.seq} refused: {params.n_joints} joints for "
+                               f"{len(bus.motor_ids)} motors")
+            self._nack(f.leg_id, f.seq, NackReason.BAD_PAYLOAD, s.expected_seq)
+            return
         self.starts.setdefault(f.leg_id, []).append(params)
         s.state = ControllerState.RUNNING
         s.start_seq = f.seq
@@ -347,7 +355,6 @@ class FakeLegController:
         s.params = params
         s.applied_in_session = 0
         self.events.append(f"leg {f.leg_id}: START seq {f.seq}, {params.n_joints} joints")
-        bus = self.motors.get(f.leg_id)
         if bus is not None and not bus.started:
             bus.start()
         self._ack(f)
