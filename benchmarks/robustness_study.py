@@ -11,7 +11,9 @@
     .venv/bin/python benchmarks/robustness_study.py --out runs/robustness-study            # the paper's budget
     .venv/bin/python benchmarks/robustness_study.py --pop 24 --partitions 5 --generations 3 --samples 12
 
-Writes OUT/study.json and prints the tables of docs/robustness.md.
+Writes OUT/study.json and prints the tables of docs/robustness.md. Restartable: the same command on the same OUT
+reuses finished runs, resumes interrupted ones and reuses a study a run's store already holds (the same worlds:
+sample count, first seed 0, distribution and engine), so an interrupted study loses at most the step it was in.
 """
 
 from __future__ import annotations
@@ -28,8 +30,10 @@ from typing import Any
 import numpy as np
 
 from modgait.analysis.pareto import knee_index
+from modgait.core.jsonsafe import dumps
+from modgait.optimize.folder import plan_folder
 from modgait.optimize.robustness import study_robustness
-from modgait.optimize.run import run_optimization
+from modgait.optimize.run import resume_run, run_optimization
 from modgait.optimize.runners import available_cores
 from modgait.problem.config import build_problem
 from modgait.problem.optimize_config import build_optimize_config
@@ -52,6 +56,32 @@ def heavy_slippery(robot: str) -> RobustnessConfig:
     """The default distribution with lower friction and a payload of up to 30 % of the robot's mass."""
     mass = build_robot(robot).total_mass_kg
     return RobustnessConfig(friction_range=HEAVY_FRICTION, payload_max_kg=round(HEAVY_PAYLOAD_SHARE * mass, 2))
+
+
+def stored_study(run: Path, samples: int, distribution: RobustnessConfig | None) -> dict[str, Any] | None:
+    """The study `study_robustness(run, None, samples, 0, distribution)` would make, when the store already holds it
+    for every Pareto gait (the solutions' fields pareto_summary reads; wall times NaN); else None."""
+    with RunStore(run) as st:
+        rob = st.robustness()
+        pareto = st.pareto()
+        problem = st.optimize_config().problem
+    dist = json.loads(dumps((distribution or problem.robustness).model_dump()))
+    rob = rob[(rob["samples"] == samples) & (rob["first_world_seed"] == 0) & (rob["engine"] == problem.engine)]
+    rob = rob[np.array([json.loads(d) == dist for d in rob["distribution_json"]], dtype=bool)]
+    if len(pareto) == 0 or not set(pareto["eval_id"].astype(int)) <= set(rob["eval_id"].astype(int)):
+        return None
+    sols = [{"eval_id": int(r["eval_id"]), "success_rate": float(r["success_rate"]), "fall_rate": float(r["fall_rate"]),
+             "torque_violation_rate": float(r["torque_violation_rate"]), "nominal": json.loads(r["nominal_json"]),
+             **{o: {q: float(r[f"{o}_{q}"]) for q in ("mean", "p05", "p95")} for o in ("speed", "stability", "load")}}
+            for _, r in rob.iterrows()]
+    return {"solutions": sols, "wall_s": float("nan"), "seconds_per_evaluation": float("nan"), "reused": True}
+
+
+def run_study(run: Path, samples: int, distribution: RobustnessConfig | None,
+              runtime: dict[str, Any]) -> dict[str, Any]:
+    """The run's study in `samples` worlds from seed 0: the stored one when it is there, else simulated now."""
+    return stored_study(run, samples, distribution) or study_robustness(run, None, samples, 0, distribution, runtime,
+                                                                        progress=False)
 
 
 def pareto_summary(run: Path, study: dict[str, Any]) -> dict[str, Any]:
@@ -106,7 +136,10 @@ def main() -> None:
                                                     **robust})
         run = a.out / name
         t0 = time.perf_counter()
-        summary = run_optimization(cfg, run, progress=False)
+        if run.exists() and plan_folder(cfg, run) == "running":
+            summary = resume_run(run, progress=False)  # interrupted: continue it (its wall time is the rest only)
+        else:
+            summary = run_optimization(cfg, run, progress=False)
         wall = time.perf_counter() - t0 if not summary.reused else float("nan")
         log(f"{name}: {summary.n_evaluations} evaluations, Pareto {len(summary.pareto)}, {wall:.0f} s")
         return run, wall
@@ -114,7 +147,7 @@ def main() -> None:
     for robot, gait, terrain in CELLS:
         name = f"{robot}-{gait}-{terrain}"
         run, wall = optimise(robot, gait, terrain, name)
-        study = study_robustness(run, None, a.samples, 0, None, runtime, progress=False)
+        study = run_study(run, a.samples, None, runtime)
         cell: dict[str, Any] = {"optimize_wall_s": wall, "study_wall_s": study["wall_s"],
                                 "study_s_per_eval": study["seconds_per_evaluation"],
                                 "default": pareto_summary(run, study)}
@@ -122,11 +155,13 @@ def main() -> None:
             f"({study['wall_s']:.0f} s)")
         if terrain == "slope":
             heavy = a.out / f"{name}-heavy"
-            if heavy.exists():
-                shutil.rmtree(heavy)
-            shutil.copytree(run, heavy, ignore=shutil.ignore_patterns("run.lock", "report.html"))
             dist = heavy_slippery(robot)
-            hs = study_robustness(heavy, None, a.samples, 0, dist, runtime, progress=False)
+            hs = stored_study(heavy, a.samples, dist) if (heavy / "run.sqlite").is_file() else None
+            if hs is None:
+                if heavy.exists():
+                    shutil.rmtree(heavy)
+                shutil.copytree(run, heavy, ignore=shutil.ignore_patterns("run.lock", "report.html"))
+                hs = study_robustness(heavy, None, a.samples, 0, dist, runtime, progress=False)
             cell["heavy_slippery"] = {"distribution": dist.model_dump(), **pareto_summary(heavy, hs)}
             log(f"{name}: heavy and slippery, mean success rate {cell['heavy_slippery']['mean_success_rate']:.2f}")
         out["cells"][name] = cell
@@ -140,10 +175,10 @@ def main() -> None:
     n_sim = len(ev) * a.robust_samples
     eval_s = float(gens["eval_wall_s"].sum())
     core_s = eval_s * workers / n_sim  # core-seconds per simulated world
-    study = study_robustness(run, None, a.samples, 0, None, runtime, progress=False)
+    study = run_study(run, a.samples, None, runtime)
     robust = {"optimize_wall_s": wall, "simulations": n_sim, "eval_wall_s": eval_s, "core_s_per_simulation": core_s,
               "default": pareto_summary(run, study)}
-    overhead = wall - eval_s
+    overhead = 0.0 if math.isnan(wall) else wall - eval_s  # a reused run: its wall time is not known here
     paper_sims = 91 * 11 * a.robust_samples
     robust["projection"] = {
         "this_machine_paper_budget_s": paper_sims * core_s / workers + overhead * 11 / (a.generations + 1),
