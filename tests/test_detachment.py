@@ -106,6 +106,18 @@ def test_a_weak_leg_drops_off_and_the_hexapod_falls(tmp_path: Path) -> None:
     np.testing.assert_allclose(tr.com[-1], com, atol=1e-12)
     assert {m.body(b).name for b in range(m.nbody) if m.body_rootid[b] == b} == {
         "world", "terrain", "base", "leg3_yaw", "leg3_hip", "leg3_knee"}
+    # the lost parts collide with the robot and each other: every pair of geoms in different rigid parts (36 geoms
+    # left on the robot, 2 + 2 + 3 in the yaw, hip and knee parts: 36 x 7 + 2 x 2 + 2 x 3 + 2 x 3 = 268) but the 7
+    # that touched or overlapped where the locks held them; the nearest pair with a contact was 1 cm apart
+    robot_pairs = {frozenset((m.geom(m.pair_geom1[p]).name, m.geom(m.pair_geom2[p]).name)) for p in range(m.npair)
+                   if "terrain" not in (m.body(m.geom_bodyid[m.pair_geom1[p]]).name,
+                                        m.body(m.geom_bodyid[m.pair_geom2[p]]).name)}
+    assert m.npair == ev.backend.model.npair + 261 == len(robot_pairs) + ev.backend.model.npair
+    joined = {frozenset(p) for p in [("base_box", "leg3_yaw_motor"), ("base_box", "leg3_link1"),
+                                     ("leg3_yaw_motor", "leg3_hip_motor"), ("leg3_link1", "leg3_hip_motor"),
+                                     ("leg3_link1", "leg3_link3"), ("leg3_link3", "leg3_knee_motor"),
+                                     ("leg3_link3", "leg3_link5")]}
+    assert not joined & robot_pairs and frozenset(("base_box", "leg3_hip_motor")) in robot_pairs
 
 
 def test_post_hoc_detach_time_is_the_simulated_opening(tmp_path: Path) -> None:
@@ -212,6 +224,61 @@ def test_an_opening_keeps_the_robot_as_it_was_and_the_lost_modules_momentum() ->
         np.testing.assert_allclose(d1.subtree_com[b1], d0.subtree_com[b0], atol=1e-12)
         np.testing.assert_allclose(d1.subtree_linvel[b1], d0.subtree_linvel[b0], atol=1e-12)
         np.testing.assert_allclose(d1.subtree_angmom[b1], d0.subtree_angmom[b0], atol=1e-12)
+
+
+def _lowest_above_top(m, d, part: int, top_half_m: float) -> float:  # noqa: ANN001 - mujoco's untyped objects
+    """How far the lowest point of body `part`'s spheres, capsules and cylinders is above the base box's top face
+    (along the base's up axis), from the geoms' shapes."""
+    base = m.body("base").id
+    up = d.xmat[base].reshape(3, 3)[:, 2]
+    low = []
+    for g in np.flatnonzero(m.geom_bodyid == part):
+        p, a, r, half = d.geom_xpos[g] @ up, d.geom_xmat[g].reshape(3, 3)[:, 2] @ up, *m.geom_size[g, :2]
+        kind = {2: "sphere", 3: "capsule", 5: "cylinder"}[int(m.geom_type[g])]
+        low.append(p - r if kind == "sphere" else p - half * abs(a) - r * (1.0 if kind == "capsule" else
+                                                                             np.sqrt(max(0.0, 1.0 - a * a))))
+    return float(min(low) - (d.xpos[base] @ up + top_half_m))
+
+
+def test_a_lost_module_dropped_on_the_body_rests_on_it() -> None:
+    """A hexapod's leg-1 shank cut loose (the rule of sim/detach.py: contacts with every robot geom it did not touch
+    at the lock) and dropped 2 cm above the standing body's top face (base box 0.035 m half-height): it lands and
+    rests on it, 0.18 mm into it (MuJoCo's soft contact; 6.3 mm at the impact, 0.63 m/s); without the contacts
+    it falls through to the ground, 0.23 m below the top face (the base stands at 0.19 m)."""
+    import mujoco
+
+    from modgait.sim.detach import part_pairs, relative_poses, rigid_parts, variant_xml, with_pairs
+
+    backend = Evaluator(problem("hexapod", "tripod")).backend
+    m0 = backend.model
+    d0 = mujoco.MjData(m0)
+    mujoco.mj_setState(m0, d0, backend.initial_state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    mujoco.mj_kinematics(m0, d0)
+    xml = variant_xml(backend.xml, ["leg1_knee"], ["leg1_knee"], relative_poses(m0, d0))[0]
+    base = d0.xpos[m0.body("base").id]
+    lowest = {}
+    for contacts in (True, False):
+        m = mujoco.MjModel.from_xml_string(with_pairs(xml, part_pairs(m0, d0, rigid_parts(xml), set())
+                                                      if contacts else []))
+        d = mujoco.MjData(m)
+        for j in range(m0.njnt):  # the robot as it stands
+            name = m0.joint(j).name
+            if name == "leg1_knee":
+                continue
+            n = 7 if name == "root" else 1
+            d.qpos[m.jnt_qposadr[m.joint(name).id]:][:n] = d0.qpos[m0.jnt_qposadr[j]:][:n]
+        qa = m.jnt_qposadr[m.joint("leg1_knee_detached").id]
+        d.qpos[qa:qa + 7] = [base[0] - 0.15, base[1], base[2] + 0.035 + 0.042 + 0.02, 1, 0, 0, 0]  # motor r 0.042
+        ctrl = d.qpos[m.jnt_qposadr[m.actuator_trnid[:, 0]]].copy()
+        above = []
+        for _ in range(int(round(0.6 / m.opt.timestep))):
+            d.ctrl[:] = ctrl
+            mujoco.mj_step(m, d)
+            above.append(_lowest_above_top(m, d, m.body("leg1_knee").id, 0.035))
+        lowest[contacts] = (min(above), above[-1])
+    assert lowest[True][0] == pytest.approx(-0.0063, abs=5e-4)  # the impact
+    assert lowest[True][1] == pytest.approx(-0.00018, abs=5e-5)  # at rest on the body
+    assert lowest[False][1] == pytest.approx(-0.228, abs=2e-3)  # on the ground instead
 
 
 def test_simulated_detachment_is_mujoco_only() -> None:

@@ -5,7 +5,8 @@ ahead; the chunk's samples give each connector's utilisation u from its wrench a
 (`robot.connector`); at the first sample whose filtered u exceeds 1 (from the start of the commanded motion on)
 the simulation goes back to the state before that sample and goes on with the lock open: on a model in which
 the module after the lock (the joint's body and everything beyond it) is a free rigid body of the world, no
-longer part of the robot's tree, every body keeping its pose. So until the first lock opens the physics
+longer part of the robot's tree, every body keeping its pose, and colliding with the rest of the robot (explicit
+contact pairs between robot geoms in different rigid parts, `part_pairs`). So until the first lock opens the physics
 are the default model's, and the post-hoc `detach_time_s` of the rigid simulation is the simulated opening
 time. docs/connectors.md ("In the engine").
 
@@ -30,7 +31,8 @@ from modgait.sim.mjcf import hfield_data
 from modgait.sim.mujoco_backend import MujocoBackend
 from modgait.sim.trace import Trace
 
-__all__ = ["Detachment", "DetachingRun", "simulate_detaching", "variant_xml"]
+__all__ = ["JOINED_M", "Detachment", "DetachingRun", "part_pairs", "simulate_detaching", "variant_xml",
+           "with_pairs"]
 
 _SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 _NQ = {int(mujoco.mjtJoint.mjJNT_FREE): 7, int(mujoco.mjtJoint.mjJNT_BALL): 4,
@@ -141,6 +143,52 @@ def variant_xml(xml: str, opened: Sequence[str], hinges: Sequence[str] = (),
             root.remove(sec)
     ET.indent(root)
     return ET.tostring(root, encoding="unicode"), removed
+
+
+JOINED_M = 1e-3  # robot geoms closer than this when they first fall into different rigid parts were joined
+
+
+def rigid_parts(xml: str) -> list[list[str]]:
+    """The robot's rigid parts in an MJCF: the geom names of each body tree of the world (the terrain's aside)."""
+    world = ET.fromstring(xml).find("worldbody")
+    assert world is not None
+    return [[g.get("name", "") for g in body.iter("geom")] for body in world.findall("body")
+            if body.get("name") != "terrain"]
+
+
+def part_pairs(m: mujoco.MjModel, d: mujoco.MjData, parts: Sequence[Sequence[str]],
+               decided: set[frozenset[str]]) -> list[tuple[str, str]]:
+    """The contact pairs of robot geoms that fall into different rigid parts now (`parts`, each a list of geom
+    names), decided once: a pair not in `decided` gets a contact unless its distance in (m, d) (after
+    mj_kinematics: the state at the opening) is below JOINED_M -- those touched or overlapped where the lock held
+    them, and a contact there would push the parts apart. Every pair looked at is added to `decided`."""
+    out: list[tuple[str, str]] = []
+    for a in range(len(parts)):
+        for b in range(a + 1, len(parts)):
+            for g1 in parts[a]:
+                for g2 in parts[b]:
+                    key = frozenset((g1, g2))
+                    if key in decided:
+                        continue
+                    decided.add(key)
+                    dist = mujoco.mj_geomDistance(m, d, m.geom(g1).id, m.geom(g2).id, JOINED_M, None)
+                    if dist >= JOINED_M:
+                        out.append((g1, g2))
+    return out
+
+
+def with_pairs(xml: str, pairs: Sequence[tuple[str, str]]) -> str:
+    """The MJCF `xml` with an explicit contact pair (condim 3, MuJoCo's default friction) for each geom pair."""
+    if not pairs:
+        return xml
+    root = ET.fromstring(xml)
+    contact = root.find("contact")
+    if contact is None:
+        contact = ET.SubElement(root, "contact")
+    for g1, g2 in pairs:
+        ET.SubElement(contact, "pair", geom1=g1, geom2=g2, condim="3", friction="1 1 0.005 0.0001 0.0001")
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode")
 
 
 def relative_poses(m: mujoco.MjModel, d: mujoco.MjData) -> dict[str, Pose]:
@@ -304,6 +352,8 @@ def simulate_detaching(backend: MujocoBackend, q_target: NDArray[np.float64], wa
     opened: list[str] = []
     hinges: list[str] = []  # the opened locks' motor hinges (a compliant lock's stays behind on its drive body)
     warnings: dict[str, int] = {}
+    decided: set[frozenset[str]] = set()  # robot geom pairs whose contact was decided (part_pairs)
+    pairs: list[tuple[str, str]] = []
     seg = _segment(m0, None, 0, n * k)
     segments = [seg]
     data = mujoco.MjData(m0)
@@ -369,7 +419,9 @@ def simulate_detaching(backend: MujocoBackend, q_target: NDArray[np.float64], wa
             lost_now[_subtree_joints(backend, j)] = True
         mujoco.mj_kinematics(seg.model, data)
         poses = relative_poses(seg.model, data)
-        vm = mujoco.MjModel.from_xml_string(variant_xml(backend.xml, opened, hinges, poses)[0])
+        xml = variant_xml(backend.xml, opened, hinges, poses)[0]
+        pairs += part_pairs(seg.model, data, rigid_parts(xml), decided)
+        vm = mujoco.MjModel.from_xml_string(with_pairs(xml, pairs))
         if backend.heightfield is not None:
             vm.hfield_data[:] = hfield_data(backend.heightfield)
         new = _Variant(backend, vm)
