@@ -413,9 +413,11 @@ LIZARD = Path(__file__).parents[1] / "examples" / "urdf" / "lizard_description"
 
 
 def test_a_robot_from_a_urdf(tmp_path: Path) -> None:
-    """examples/urdf's lizard with locks of 1 N m bending from its sidecar: the locks open one after another until
-    no leg is left, the robot lies on the ground and the simulation stays sound (each lost module one rigid
-    body: its light links, free and jointed, made MuJoCo reset); with compliant locks it walks."""
+    """examples/urdf's lizard with locks of 1 N m bending from its sidecar: the locks open one after another (the
+    four knees, then the four hip pitches, the lost calves striking their thighs -- 5 mm apart at the opening,
+    so they collide -- then two hip rolls), the robot lies on the ground and the simulation stays sound (each
+    lost module one rigid body: its light links, free and jointed, made MuJoCo reset); with compliant locks it
+    walks."""
     import shutil
 
     def lizard(table: str, name: str) -> str:
@@ -429,8 +431,10 @@ def test_a_robot_from_a_urdf(tmp_path: Path) -> None:
     gait = "L=0.15,V=0.1,H=0.1,beta=0.55"
     out = evaluate_single(problem(lizard("bending_nm = 1.0\n", "weak"), "trot", **SHORT), gait,
                           simulate_detachment=True)
-    assert out["status"] == "ok" and out["fell"] and len(out["detached_connectors"]) == 9
-    assert {d["name"] for d in out["detached_connectors"]} >= {f"{leg}_hip_roll" for leg in ("fl", "fr", "hl", "hr")}
+    assert out["status"] == "ok" and out["fell"] and not out["engine_warnings"]
+    assert [d["name"] for d in out["detached_connectors"]] == [
+        "hl_knee", "fr_knee", "fl_knee", "hr_hip_pitch", "hr_knee", "hl_hip_pitch", "fr_hip_pitch", "fl_hip_pitch",
+        "hr_hip_roll", "hl_hip_roll"]
     soft = evaluate_single(problem(lizard("bending_nm = 12.0\nstiffness_bending_nm_per_rad = 200.0\n"
                                           "backlash_rad = 0.005\n", "soft"), "trot", **SHORT), gait,
                            simulate_detachment=True)
