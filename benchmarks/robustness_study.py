@@ -31,6 +31,7 @@ import numpy as np
 
 from modgait.analysis.pareto import knee_index
 from modgait.core.jsonsafe import dumps
+from modgait.objectives.table import OBJECTIVES
 from modgait.optimize.folder import plan_folder
 from modgait.optimize.robustness import study_robustness
 from modgait.optimize.run import resume_run, run_optimization
@@ -72,7 +73,7 @@ def stored_study(run: Path, samples: int, distribution: RobustnessConfig | None)
         return None
     sols = [{"eval_id": int(r["eval_id"]), "success_rate": float(r["success_rate"]), "fall_rate": float(r["fall_rate"]),
              "torque_violation_rate": float(r["torque_violation_rate"]), "nominal": json.loads(r["nominal_json"]),
-             **{o: {q: float(r[f"{o}_{q}"]) for q in ("mean", "p05", "p95")} for o in ("speed", "stability", "load")}}
+             **{o: {q: float(r[f"{o}_{q}"]) for q in ("mean", "p05", "p95")} for o in OBJECTIVES}}
             for _, r in rob.iterrows()]
     return {"solutions": sols, "wall_s": float("nan"), "seconds_per_evaluation": float("nan"), "reused": True}
 
